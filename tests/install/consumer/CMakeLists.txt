@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.16)
+project(dynavig_consumer LANGUAGES CXX)
+find_package(dynavig 0.1 REQUIRED CONFIG)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE dynavig::core)
