@@ -1,0 +1,1 @@
+dynavig_add_test(test_gnss SOURCES test_geodesy.cpp)
