@@ -1,0 +1,93 @@
+#pragma once
+// Navigation state (DESIGN §3): R = R_NB, p = p_NB, v = v_NB expressed in N, gyro bias bg, accel bias ba.
+//
+// Ambient layout (16 scalars, the solver's parameter block and the window files' state):
+//   [p(3), q(x, y, z, w)(4), v(3), bg(3), ba(3)]        (Hamilton quaternion, scalar last)
+// Tangent (15): [dp, dphi, dv, dbg, dba] with
+//   plus(d) = (p + dp, R Exp(dphi), v + dv, bg + dbg, ba + dba)   (decoupled update, right perturbation)
+//   a.minus(b) = [a.p - b.p, Log(b.R^T a.R), a.v - b.v, a.bg - b.bg, a.ba - b.ba], so b.plus(a.minus(b)) = a.
+
+#include <Eigen/Core>
+
+#include "dynavig/lie/so3.hpp"
+
+namespace dynavig {
+
+template <typename Scalar_>
+struct NavState {
+  using Scalar = Scalar_;
+  static constexpr int kAmbientSize = 16;
+  static constexpr int kTangentSize = 15;
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Tangent = Eigen::Matrix<Scalar, 15, 1>;
+
+  // Offsets of the tangent blocks.
+  static constexpr int kP = 0, kR = 3, kV = 6, kBg = 9, kBa = 12;
+
+  SO3<Scalar> R;
+  Vector3 p = Vector3::Zero();
+  Vector3 v = Vector3::Zero();
+  Vector3 bg = Vector3::Zero();
+  Vector3 ba = Vector3::Zero();
+
+  static NavState from_ambient(const Scalar* x) {
+    NavState s;
+    s.p = Vector3(x[0], x[1], x[2]);
+    s.R = SO3<Scalar>(Eigen::Quaternion<Scalar>(x[6], x[3], x[4], x[5]));  // Eigen's ctor takes (w, x, y, z)
+    s.v = Vector3(x[7], x[8], x[9]);
+    s.bg = Vector3(x[10], x[11], x[12]);
+    s.ba = Vector3(x[13], x[14], x[15]);
+    return s;
+  }
+
+  void to_ambient(Scalar* x) const {
+    const Eigen::Quaternion<Scalar>& q = R.quaternion();
+    for (int i = 0; i < 3; ++i) {
+      x[i] = p[i];
+      x[7 + i] = v[i];
+      x[10 + i] = bg[i];
+      x[13 + i] = ba[i];
+    }
+    x[3] = q.x();
+    x[4] = q.y();
+    x[5] = q.z();
+    x[6] = q.w();
+  }
+
+  NavState plus(const Tangent& d) const {
+    NavState s;
+    s.p = p + d.template segment<3>(kP);
+    s.R = R.plus(d.template segment<3>(kR));
+    s.v = v + d.template segment<3>(kV);
+    s.bg = bg + d.template segment<3>(kBg);
+    s.ba = ba + d.template segment<3>(kBa);
+    return s;
+  }
+
+  // this (-) other.
+  Tangent minus(const NavState& other) const {
+    Tangent d;
+    d.template segment<3>(kP) = p - other.p;
+    d.template segment<3>(kR) = R.minus(other.R);
+    d.template segment<3>(kV) = v - other.v;
+    d.template segment<3>(kBg) = bg - other.bg;
+    d.template segment<3>(kBa) = ba - other.ba;
+    return d;
+  }
+
+  template <typename NewScalar>
+  NavState<NewScalar> cast() const {
+    NavState<NewScalar> s;
+    s.R = R.template cast<NewScalar>();
+    s.p = p.template cast<NewScalar>();
+    s.v = v.template cast<NewScalar>();
+    s.bg = bg.template cast<NewScalar>();
+    s.ba = ba.template cast<NewScalar>();
+    return s;
+  }
+};
+
+using NavStated = NavState<double>;
+using NavStatef = NavState<float>;
+
+}  // namespace dynavig

@@ -1,0 +1,1 @@
+dynavig_add_test(test_imu SOURCES test_preintegration.cpp test_imu_factor.cpp test_covariance.cpp)
