@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
   }
   SimSummary summary;
   if (!generate_sequence(o, &summary, &error, quiet ? Progress() : Progress(progress_bar))) {
-    std::cerr << "\ndynavig-sim: " << error << "\n";
+    std::cerr << (quiet ? "" : "\n") << "dynavig-sim: " << error << "\n";
     return 1;
   }
   const std::filesystem::path meta = std::filesystem::path(o.out_dir) / "sim";

@@ -268,6 +268,7 @@ class Renderer {
     return static_cast<std::uint32_t>(h);
   }
   static float unit(std::uint32_t h) { return static_cast<float>(h & 0xFFFFFF) / 16777216.0f; }
+  static float len(float a, float b) { return std::sqrt(a * a + b * b); }
   // Anti-aliased indicator of |d| < half_width, for a pixel of the given footprint.
   static float band(float d, float half_width, float footprint) {
     const float fp = std::max(footprint, 1e-4f);
@@ -283,6 +284,19 @@ class Renderer {
     switch (s.material) {
       case Material::Road: {
         float g = 0.34f + 0.22f * fbm(u, v, 0.05f, 6, fp, off);
+        // sparse patches (repairs, stains, stones) with hard edges: corners on the road near the camera
+        const float pc = 0.5f;
+        const float ci = std::floor(u / pc), cj = std::floor(v / pc);
+        const std::uint32_t hp = hash(static_cast<std::int64_t>(ci), static_cast<std::int64_t>(cj), s.seed ^ 0x5bd1e995u);
+        if (unit(hp) < 0.3f) {
+          const float hu = 0.05f + 0.12f * unit(hp >> 5), hv = 0.05f + 0.12f * unit(hp >> 11);
+          const float cu = (ci + 0.5f) * pc + (0.5f * pc - hu) * (unit(hp >> 17) - 0.5f);
+          const float cv = (cj + 0.5f) * pc + (0.5f * pc - hv) * (unit(hp >> 3) - 0.5f);
+          const float fade = std::clamp(2.0f - 2.0f * fp / std::min(hu, hv), 0.0f, 1.0f);
+          const float tone = (hp & 1u) ? 0.16f : 0.55f;
+          const float a = fade * rect(u - cu, v - cv, hu, hv, fp);
+          g = g + (tone - g) * a;
+        }
         const float dash = (std::fmod(std::fabs(u), 9.0f) < 3.0f) ? 1.0f : 0.0f;
         float mark = std::max(band(v - s.edge_right, 0.08f, fp), band(v - s.edge_left, 0.08f, fp));
         for (float d : s.dashed) mark = std::max(mark, dash * band(v - d, 0.07f, fp));
@@ -339,10 +353,10 @@ class Renderer {
           const float pillar = band(u - 0.5f * Wd, 0.05f, fp) * glass;
           float wheel = 0.0f;
           for (float wu : {0.2f * Wd, 0.8f * Wd}) {
-            const float r = std::hypot(u - wu, v - 0.33f);
+            const float r = len(u - wu, v - 0.33f);
             wheel = std::max(wheel, band(r, 0.33f, fp));
           }
-          const float hub = std::max(band(std::hypot(u - 0.2f * Wd, v - 0.33f), 0.13f, fp), band(std::hypot(u - 0.8f * Wd, v - 0.33f), 0.13f, fp));
+          const float hub = std::max(band(len(u - 0.2f * Wd, v - 0.33f), 0.13f, fp), band(len(u - 0.8f * Wd, v - 0.33f), 0.13f, fp));
           c = c * (1.0f - glass) + Eigen::Vector3f(0.1f, 0.12f, 0.16f) * glass;
           c = c * (1.0f - pillar) + s.colour * pillar;
           c = c * (1.0f - wheel) + Eigen::Vector3f(0.06f, 0.06f, 0.06f) * wheel;
@@ -373,7 +387,7 @@ class Renderer {
         if (s.width > 1.0f && s.face >= 2 && s.face <= 3) {  // a cyclist's side: two wheels
           float wheel = 0.0f;
           for (float wu : {0.18f * s.width, 0.82f * s.width})
-            wheel = std::max(wheel, band(std::hypot(u - wu, v - 0.34f) - 0.3f, 0.03f, fp));
+            wheel = std::max(wheel, band(len(u - wu, v - 0.34f) - 0.3f, 0.03f, fp));
           c = c * (1.0f - wheel) + Eigen::Vector3f(0.05f, 0.05f, 0.05f) * wheel;
         }
         return c;
@@ -395,18 +409,26 @@ class Renderer {
           const float s = std::clamp(static_cast<float>(y) / static_cast<float>(H_), 0.0f, 1.0f);
           c = Eigen::Vector3f(0.55f + 0.3f * s, 0.7f + 0.2f * s, 0.92f);
         } else {
-          float fp = 0.0f;
-          int samples = 0;
-          auto neighbour = [&](std::size_t j) {
+          // footprint: the pixel's extent in (u, v) along x and along y, from neighbours on the same surface;
+          // their geometric mean (an anisotropic filter's area) keeps detail at grazing angles
+          float fpx = -1.0f, fpy = -1.0f;
+          auto reach = [&](std::size_t j, float& fp_axis) {
             if (id_[j] != id) return;
-            fp = std::max(fp, std::hypot(u_[j] - u_[i], v_[j] - v_[i]));
-            ++samples;
+            const float du = u_[j] - u_[i], dv = v_[j] - v_[i];
+            fp_axis = std::max(fp_axis, du * du + dv * dv);
           };
-          if (x + 1 < W_) neighbour(i + 1);
-          if (x > 0) neighbour(i - 1);
-          if (y + 1 < H_) neighbour(i + W_);
-          if (y > 0) neighbour(i - W_);
-          if (samples == 0) fp = inv_f / depth_[i];
+          if (x + 1 < W_) reach(i + 1, fpx);
+          if (x > 0) reach(i - 1, fpx);
+          if (y + 1 < H_) reach(i + W_, fpy);
+          if (y > 0) reach(i - W_, fpy);
+          float fp;
+          if (fpx >= 0.0f && fpy >= 0.0f) {
+            fp = std::sqrt(std::sqrt(fpx * fpy));
+          } else if (fpx >= 0.0f || fpy >= 0.0f) {
+            fp = std::sqrt(std::max(fpx, fpy));
+          } else {
+            fp = inv_f / depth_[i];
+          }
           const Surface& s = surfaces[id];
           c = texture(s, u_[i], v_[i], fp) * s.shade;
           // aerial perspective: distant surfaces fade towards the haze colour

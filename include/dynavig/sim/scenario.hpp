@@ -154,7 +154,7 @@ inline bool make_scenario(const std::string& name, unsigned seed, double t_max, 
   } else {
     sc.routes.push_back(Route::from_ego(sc.ego, 0.0, route_end));
   }
-  const Route& road = sc.routes[0];
+  const Route road = sc.routes[0];  // a copy: routes grows below
   const double s_ego0 = (name == "stationary") ? 150.0 : 0.0;  // the ego's arc length on the road at t = 0
 
   auto add = [&](ObjectTrack o) {

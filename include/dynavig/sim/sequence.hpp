@@ -51,7 +51,7 @@ struct SimOptions {
   int bad_stretches = 3;
   gnss::Geodetic origin{49.0110 / kRadToDeg, 8.4240 / kRadToDeg, 115.0};  // geodetic position of frame 0 (Karlsruhe)
   double image_noise = 0.0;  // standard deviation of additive pixel noise (grey levels)
-  bool write_images = true;
+  bool render = true;  // false: trajectory, oxts, IMU and time stamps only (no images, no labels)
 };
 
 struct SimSummary {
@@ -199,6 +199,12 @@ inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::s
   for (int f = 0; f < n_frames; ++f) {
     const double t = S.frame_times[static_cast<std::size_t>(f)];
     const EgoState ego = sc.ego.state(t);
+    oxts_text += format_oxts(ego, ego.omega_B, ego.f_B, ltp, S.p_origin_N, true);
+    frame_stamps += format_timestamp(t) + "\n";
+    if (!opt.render) {
+      if (progress) progress(f + 1, n_frames);
+      continue;
+    }
     const SE3<double> T_N_C2 = ego.T_NB * T_B_C2;
     const Eigen::Matrix4d T_C0_N = T_C0_B * ego.T_NB.inverse().matrix();
     dyn.clear();
@@ -252,7 +258,7 @@ inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::s
           row[x] = static_cast<std::uint8_t>(std::clamp(std::lround(row[x] + opt.image_noise * g()), 0L, 255L));
       }
     }
-    if (opt.write_images) {
+    {
       char name[32];
       std::snprintf(name, sizeof(name), "%06d.png", f);
       if (!cv::imwrite((img_dir / name).string(), image, {cv::IMWRITE_PNG_COMPRESSION, 3})) {
@@ -260,8 +266,6 @@ inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::s
         return false;
       }
     }
-    oxts_text += format_oxts(ego, ego.omega_B, ego.f_B, ltp, S.p_origin_N, true);
-    frame_stamps += format_timestamp(t) + "\n";
     if (progress) progress(f + 1, n_frames);
   }
 

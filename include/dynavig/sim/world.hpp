@@ -159,7 +159,7 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
     g.shade = face_shade(Eigen::Vector3d::UnitZ());
     g.seed += 1;
     w.surfaces.push_back(g);
-    const double cell = 4.0, reach = 90.0;
+    const double cell = 4.0, reach = 120.0;
     const Eigen::Vector2d lo = along.origin;
     for (int iy = 0; iy * cell < along.ny * along.cell; ++iy)
       for (int ix = 0; ix * cell < along.nx * along.cell; ++ix) {
@@ -190,7 +190,7 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
       f.colour = palette[rng() % 6];
       f.seed = static_cast<std::uint32_t>(rng());
       if (keep.clear(c, yaw, 0.5 * len, 0.5 * depth, 1.5))
-        add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, c, -0.3), yaw, len, depth, height + 0.3, f);
+        add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, c, -2.0), yaw, len, depth, height + 2.0, f);
       s += len + uniform(L.facade_gap_min, L.facade_gap_max);
     }
   }

@@ -1,0 +1,739 @@
+// Tests of the simulator (issue 5): files and formats, determinism, labels against the written calibration
+// and oxts, rendered silhouettes against labels, IMU against the trajectory, frame times, bad stretches,
+// trackable texture, and the command line's errors.
+#include <doctest/doctest.h>
+
+#include "dynavig/gnss/geodesy.hpp"
+#include "dynavig/sim/sequence.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+using namespace dynavig;
+using namespace dynavig::sim;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid())) / name;
+  fs::create_directories(p);
+  return p;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> lines_of(const fs::path& p) {
+  std::vector<std::string> out;
+  std::ifstream f(p);
+  for (std::string line; std::getline(f, line);) out.push_back(line);
+  return out;
+}
+
+std::vector<std::string> fields(const std::string& line) {
+  std::vector<std::string> out;
+  std::istringstream ss(line);
+  for (std::string s; ss >> s;) out.push_back(s);
+  return out;
+}
+
+std::vector<double> numbers(const std::string& line, std::size_t skip = 0) {
+  std::vector<double> out;
+  const auto f = fields(line);
+  for (std::size_t i = skip; i < f.size(); ++i) out.push_back(std::stod(f[i]));
+  return out;
+}
+
+// "2011-09-26 13:00:01.103279155" -> seconds after 13:00:00, exact to the nanosecond.
+double stamp_seconds(const std::string& s) {
+  const int hh = std::stoi(s.substr(11, 2)), mm = std::stoi(s.substr(14, 2)), ss = std::stoi(s.substr(17, 2));
+  const long long ns = std::stoll(s.substr(20, 9));
+  return static_cast<double>((hh - 13) * 3600 + mm * 60 + ss) + static_cast<double>(ns) * 1e-9;
+}
+
+struct OxtsPose {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d p, v;
+  Eigen::Vector3d accel, gyro;
+};
+
+// Reads a record (30 columns) into the scenario frame: p = ENU(lat, lon, alt) + p_origin.
+OxtsPose parse_oxts(const std::string& line, const gnss::LocalTangentPlane& ltp, const Eigen::Vector3d& p_origin) {
+  const auto v = numbers(line);
+  OxtsPose o;
+  const double d2r = kPi / 180.0;
+  o.p = ltp.enu_from_geodetic(gnss::Geodetic{v[0] * d2r, v[1] * d2r, v[2]}) + p_origin;
+  o.R = rot_z(v[5]) * rot_y(v[4]) * rot_x(v[3]);
+  o.v = Eigen::Vector3d(v[7], v[6], v[10]);
+  o.accel = Eigen::Vector3d(v[11], v[12], v[13]);
+  o.gyro = Eigen::Vector3d(v[17], v[18], v[19]);
+  return o;
+}
+
+// frame track truncated occluded alpha x1 y1 x2 y2 h w l x y z ry (the type skipped)
+std::vector<double> parse_label(const std::string& line) {
+  const auto f = fields(line);
+  std::vector<double> v;
+  for (std::size_t i = 0; i < f.size(); ++i)
+    if (i != 2) v.push_back(std::stod(f[i]));
+  return v;
+}
+
+KittiCalib parse_calib(const fs::path& p) {
+  KittiCalib c;
+  for (const auto& line : lines_of(p)) {
+    const auto f = fields(line);
+    const auto v = numbers(line, 1);
+    if (f[0].size() == 3 && f[0][0] == 'P') {
+      const int i = f[0][1] - '0';
+      for (int k = 0; k < 12; ++k) c.P[i](k / 4, k % 4) = v[static_cast<std::size_t>(k)];
+    } else if (f[0] == "R_rect") {
+      for (int k = 0; k < 9; ++k) c.R_rect(k / 3, k % 3) = v[static_cast<std::size_t>(k)];
+    } else if (f[0] == "Tr_velo_cam") {
+      for (int k = 0; k < 12; ++k) c.Tr_velo_cam(k / 4, k % 4) = v[static_cast<std::size_t>(k)];
+    } else if (f[0] == "Tr_imu_velo") {
+      for (int k = 0; k < 12; ++k) c.Tr_imu_velo(k / 4, k % 4) = v[static_cast<std::size_t>(k)];
+    }
+  }
+  return c;
+}
+
+// One shared small urban sequence (30 frames) for the read-only checks.
+struct Shared {
+  SimOptions opt;
+  SimSummary sum;
+  fs::path dir;
+  double seconds = 0.0;
+};
+const Shared& shared_urban() {
+  static std::unique_ptr<Shared> s;
+  if (!s) {
+    s = std::make_unique<Shared>();
+    s->dir = scratch("urban");
+    s->opt.out_dir = s->dir.string();
+    s->opt.frames = 30;
+    s->opt.seed = 7;
+    std::string err;
+    const auto t0 = std::chrono::steady_clock::now();
+    REQUIRE_MESSAGE(generate_sequence(s->opt, &s->sum, &err), err);
+    s->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    MESSAGE("30-frame urban sequence in " << s->seconds << " s, render " << 1e3 * s->sum.render_seconds / 30 << " ms/frame");
+  }
+  return *s;
+}
+
+}  // namespace
+
+TEST_CASE("frame times: KITTI-like non-uniform spacing, monotonic, written to the nanosecond") {
+  const int n = 5000;
+  const auto t = make_frame_times(n, 3);
+  double mean = 0.0, lo = 1e9, hi = 0.0;
+  for (int k = 1; k < n; ++k) {
+    const double d = t[k] - t[k - 1];
+    mean += d, lo = std::min(lo, d), hi = std::max(hi, d);
+  }
+  mean /= n - 1;
+  // within the range of 0003, with 1 ns of rounding either side
+  CHECK(lo >= kFrameSpacingMin - 2e-9);
+  CHECK(hi <= kFrameSpacingMax + 2e-9);
+  // triangular law: sigma^2 = (a^2 + b^2 + c^2 - ab - ac - bc) / 18; the mean within 4 sigma / sqrt(n)
+  const double a = kFrameSpacingMin, b = kFrameSpacingMax, c = kFrameSpacingMode;
+  const double sigma = std::sqrt((a * a + b * b + c * c - a * b - a * c - b * c) / 18.0);
+  CHECK(std::abs(mean - 0.1036) < 4.0 * sigma / std::sqrt(n - 1.0) + 1e-5);
+  MESSAGE("spacing mean " << mean << " s, range " << lo << " .. " << hi);
+
+  const Shared& s = shared_urban();
+  const auto stamps = lines_of(s.dir / "raw" / "0000" / "image_02" / "timestamps.txt");
+  REQUIRE(stamps.size() == 30);
+  for (std::size_t k = 0; k < stamps.size(); ++k) {
+    CHECK(stamps[k].size() == 29);  // "2011-09-26 13:10:51.175862102"
+    CHECK(std::abs(stamp_seconds(stamps[k]) - s.sum.frame_times[k]) < 1e-9);
+    if (k > 0) {
+      const double d = stamp_seconds(stamps[k]) - stamp_seconds(stamps[k - 1]);
+      CHECK(d >= kFrameSpacingMin - 2e-9);
+      CHECK(d <= kFrameSpacingMax + 2e-9);
+    }
+  }
+}
+
+TEST_CASE("files: every file present with the right line and column counts") {
+  const Shared& s = shared_urban();
+  const fs::path d = s.dir;
+  for (int f = 0; f < 30; ++f) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", f);
+    const cv::Mat im = cv::imread((d / "image_02" / "0000" / name).string(), cv::IMREAD_UNCHANGED);
+    REQUIRE(!im.empty());
+    CHECK(im.cols == 1242);
+    CHECK(im.rows == 375);
+    CHECK(im.type() == CV_8UC3);
+  }
+  CHECK(!fs::exists(d / "image_02" / "0000" / "000030.png"));
+
+  const auto calib = lines_of(d / "calib" / "0000.txt");
+  REQUIRE(calib.size() == 7);
+  const char* names[7] = {"P0:", "P1:", "P2:", "P3:", "R_rect", "Tr_velo_cam", "Tr_imu_velo"};
+  const std::size_t counts[7] = {12, 12, 12, 12, 9, 12, 12};
+  for (int i = 0; i < 7; ++i) {
+    const auto f = fields(calib[i]);
+    CHECK(f[0] == names[i]);
+    CHECK(f.size() == counts[i] + 1);
+  }
+
+  const auto oxts = lines_of(d / "oxts" / "0000.txt");
+  REQUIRE(oxts.size() == 30);
+  for (const auto& line : oxts) {
+    CHECK(fields(line).size() == 30);
+    CHECK(line.back() == ' ');  // tracking oxts lines end with a space
+  }
+
+  const auto raw_stamps = lines_of(d / "raw" / "0000" / "oxts" / "timestamps.txt");
+  CHECK(static_cast<int>(raw_stamps.size()) == s.sum.imu_records_written);
+  int n_data = 0;
+  for (const auto& e : fs::directory_iterator(d / "raw" / "0000" / "oxts" / "data")) {
+    (void)e;
+    ++n_data;
+  }
+  CHECK(n_data == s.sum.imu_records_written);
+  // 100 Hz from t = 0 to one second after the last frame
+  CHECK(s.sum.imu_records_written == static_cast<int>(std::floor((s.sum.frame_times.back() + 1.0) * 100.0)) + 1);
+  for (int k : {0, 1, n_data / 2, n_data - 1}) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%010d.txt", k);
+    const std::string text = slurp(d / "raw" / "0000" / "oxts" / "data" / name);
+    REQUIRE(!text.empty());
+    CHECK(text.back() == '\n');
+    CHECK(text[text.size() - 2] != ' ');  // raw records do not end with a space
+    CHECK(fields(text).size() == 30);
+  }
+
+  const auto labels = lines_of(d / "label_02" / "0000.txt");
+  std::size_t n_labels = 0;
+  for (const auto& l : s.sum.labels) n_labels += l.size();
+  CHECK(labels.size() == n_labels);
+  CHECK(n_labels >= 30);
+  std::map<std::string, int> classes;
+  for (const auto& line : labels) {
+    const auto f = fields(line);
+    REQUIRE(f.size() == 17);
+    classes[f[2]]++;
+    CHECK(std::stoi(f[0]) >= 0);
+    CHECK(std::stoi(f[0]) < 30);
+  }
+  CHECK(classes["Car"] > 0);
+  CHECK(classes["Pedestrian"] > 0);
+  MESSAGE("labels: " << n_labels << " (Car " << classes["Car"] << ", Van " << classes["Van"] << ", Pedestrian "
+                     << classes["Pedestrian"] << ", Cyclist " << classes["Cyclist"] << ")");
+}
+
+TEST_CASE("determinism: the same arguments give byte-identical files") {
+  SimOptions o;
+  o.scenario = "turning";
+  o.frames = 6;
+  o.seed = 11;
+  o.bad_imu = true;
+  std::vector<std::map<std::string, std::string>> runs;
+  for (const char* name : {"det-a", "det-b"}) {
+    o.out_dir = scratch(name).string();
+    std::string err;
+    REQUIRE_MESSAGE(generate_sequence(o, nullptr, &err), err);
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::recursive_directory_iterator(o.out_dir))
+      if (e.is_regular_file()) files[fs::relative(e.path(), o.out_dir).string()] = slurp(e.path());
+    runs.push_back(files);
+  }
+  REQUIRE(runs[0].size() == runs[1].size());
+  int differing = 0;
+  for (const auto& [name, bytes] : runs[0]) differing += runs[1].count(name) == 0 || runs[1].at(name) != bytes;
+  CHECK(differing == 0);
+  MESSAGE(runs[0].size() << " files compared");
+  // a different seed changes them
+  o.seed = 12;
+  o.out_dir = scratch("det-c").string();
+  std::string err;
+  REQUIRE(generate_sequence(o, nullptr, &err));
+  CHECK(slurp(fs::path(o.out_dir) / "label_02" / "0000.txt") != runs[0].at("label_02/0000.txt"));
+}
+
+TEST_CASE("oxts: the written records are the analytic trajectory") {
+  const Shared& s = shared_urban();
+  const gnss::LocalTangentPlane ltp(s.opt.origin);
+  const auto oxts = lines_of(s.dir / "oxts" / "0000.txt");
+  double dp = 0.0, dR = 0.0, dv = 0.0;
+  for (std::size_t k = 0; k < oxts.size(); ++k) {
+    const OxtsPose o = parse_oxts(oxts[k], ltp, s.sum.p_origin_N);
+    const EgoState e = s.sum.scenario.ego.state(s.sum.frame_times[k]);
+    dp = std::max(dp, (o.p - e.T_NB.translation()).norm());
+    dR = std::max(dR, SO3<double>(Eigen::Matrix3d(e.T_NB.so3().matrix().transpose() * o.R)).log().norm());
+    dv = std::max(dv, (o.v - e.v_N).norm());
+  }
+  // 14 significant digits: latitude 1e-12 deg = 1.1e-7 m; angles and velocities ~1e-13
+  CHECK(dp < 3e-7);
+  CHECK(dR < 1e-12);
+  CHECK(dv < 1e-12);
+  MESSAGE("oxts vs trajectory: " << dp << " m, " << dR << " rad, " << dv << " m/s");
+}
+
+TEST_CASE("labels: the 2-D boxes are the clipped projections of the true 3-D boxes with the written calib and oxts") {
+  const Shared& s = shared_urban();
+  const KittiCalib calib = parse_calib(s.dir / "calib" / "0000.txt");
+  const gnss::LocalTangentPlane ltp(s.opt.origin);
+  const auto oxts = lines_of(s.dir / "oxts" / "0000.txt");
+  const auto labels = lines_of(s.dir / "label_02" / "0000.txt");
+  const Eigen::Matrix4d T_C0_B = calib.T_C0_B();
+  std::size_t li = 0;
+  int compared = 0, near_clipped = 0;
+  double worst_box = 0.0, worst_loc = 0.0, worst_upright = 0.0, worst_upright_bound = 0.0;
+  for (std::size_t f = 0; f < s.sum.labels.size(); ++f) {
+    const OxtsPose o = parse_oxts(oxts[f], ltp, s.sum.p_origin_N);
+    Eigen::Matrix4d T_NB = Eigen::Matrix4d::Identity();
+    T_NB.topLeftCorner<3, 3>() = o.R;
+    T_NB.topRightCorner<3, 1>() = o.p;
+    const Eigen::Matrix4d T_C0_N = T_C0_B * T_NB.inverse();
+    // tilt of camera 0's y axis against N's down axis (calibration and pitch)
+    const Eigen::Vector3d down_C0 = T_C0_N.topLeftCorner<3, 3>() * Eigen::Vector3d(0, 0, -1);
+    const double tilt = std::acos(std::clamp(down_C0.y(), -1.0, 1.0));
+    for (const Label& truth : s.sum.labels[f]) {
+      REQUIRE(li < labels.size());
+      const auto v = parse_label(labels[li++]);
+      REQUIRE(v.size() == 16);
+      const ObjectTrack& ob = s.sum.scenario.objects[static_cast<std::size_t>(truth.object)];
+      const ObjectPose pose = object_pose(ob, s.sum.scenario.routes[ob.route], s.sum.scenario.terrain, s.sum.frame_times[f]);
+      const auto corners = box_corners_N(pose, ob.l, ob.w, ob.h);
+      // independent projection: every corner in front of the camera, bbox of the 8 projections, clipped
+      double x1 = 1e9, y1 = 1e9, x2 = -1e9, y2 = -1e9;
+      bool in_front = true;
+      for (const auto& c : corners) {
+        const Eigen::Vector4d X = T_C0_N * c.homogeneous();
+        in_front = in_front && X.z() > 0.05;
+        const Eigen::Vector3d x = calib.P[2] * X;
+        x1 = std::min(x1, x.x() / x.z()), x2 = std::max(x2, x.x() / x.z());
+        y1 = std::min(y1, x.y() / x.z()), y2 = std::max(y2, x.y() / x.z());
+      }
+      const double bx1 = v[5], by1 = v[6], bx2 = v[7], by2 = v[8];
+      const Eigen::Vector3d loc(v[12], v[13], v[14]);
+      worst_loc = std::max(worst_loc, (loc - (T_C0_N * pose.p_N.homogeneous()).head<3>()).norm());
+      if (!in_front) {
+        ++near_clipped;
+        continue;
+      }
+      ++compared;
+      const bool inside = x1 >= 0 && y1 >= 0 && x2 <= 1241 && y2 <= 374;
+      CHECK((v[2] == 0.0) == inside);  // truncated 0 exactly when the whole projection is in the image
+      x1 = std::clamp(x1, 0.0, 1241.0), x2 = std::clamp(x2, 0.0, 1241.0);
+      y1 = std::clamp(y1, 0.0, 374.0), y2 = std::clamp(y2, 0.0, 374.0);
+      worst_box = std::max({worst_box, std::abs(bx1 - x1), std::abs(by1 - y1), std::abs(bx2 - x2), std::abs(by2 - y2)});
+      // The label's own upright box (KITTI: corners Ry(ry) [+-l/2, -h..0, +-w/2] + location) is the true box
+      // rotated by the camera tilt about the bottom centre: corners agree within tilt * (distance to it).
+      const double ry = v[15], h = v[9], w = v[10], l = v[11];
+      Eigen::Matrix3d Ry;
+      Ry << std::cos(ry), 0, std::sin(ry), 0, 1, 0, -std::sin(ry), 0, std::cos(ry);
+      const double r = std::sqrt(0.25 * l * l + 0.25 * w * w + h * h);
+      double deviation = 0.0;
+      for (const auto& c : corners) {
+        const Eigen::Vector3d X = (T_C0_N * c.homogeneous()).head<3>();
+        double best = 1e9;
+        for (int sx = -1; sx <= 1; sx += 2)
+          for (int sy = 0; sy <= 1; ++sy)
+            for (int sz = -1; sz <= 1; sz += 2)
+              best = std::min(best, (X - (loc + Ry * Eigen::Vector3d(sx * 0.5 * l, -sy * h, sz * 0.5 * w))).norm());
+        deviation = std::max(deviation, best);
+      }
+      // The two boxes differ by a rotation about the bottom centre whose angle is the tilt to first order
+      // (its yaw part is second order): a corner at distance r moves by <= (tilt + tilt^2) r; the printed
+      // 6 decimals add 1e-5 m.
+      const double bound = (tilt + tilt * tilt) * r + 1e-5;
+      CHECK(deviation <= bound);
+      worst_upright = std::max(worst_upright, deviation);
+      worst_upright_bound = std::max(worst_upright_bound, bound);
+    }
+  }
+  CHECK(li == labels.size());
+  CHECK(compared > 20);
+  // labels print 6 decimals (5e-7 px); the written oxts carry 1e-7 m, seen from >= 2 m: < 1e-4 px
+  CHECK(worst_box < 1e-3);
+  CHECK(worst_loc < 1e-5);
+  MESSAGE(compared << " boxes compared (" << near_clipped << " cut by the near plane), worst corner " << worst_box
+                   << " px, location " << worst_loc << " m, upright-box deviation " << worst_upright << " m (bound "
+                   << worst_upright_bound << " m)");
+}
+
+TEST_CASE("geometry: rendered silhouettes sit exactly inside the labelled boxes") {
+  const Shared& s = shared_urban();
+  const Scenario& sc = s.sum.scenario;
+  const StaticWorld world = build_world(sc, s.opt.seed, 0.0, s.sum.frame_times.back() + 1.0);
+  Renderer renderer(s.sum.calib);
+  const SE3<double> T_B_C2 = SE3<double>(Eigen::Matrix4d(s.sum.calib.T_C2_B())).inverse();
+  int compared = 0;
+  double worst = 0.0;
+  for (int f : {0, 10, 20, 29}) {
+    const double t = s.sum.frame_times[static_cast<std::size_t>(f)];
+    std::vector<Triangle> dyn;
+    std::vector<Surface> surfaces = world.surfaces;
+    object_triangles(sc, t, dyn, surfaces);
+    cv::Mat image;
+    renderer.render({&world.triangles, &dyn}, surfaces, (sc.ego.state(t).T_NB * T_B_C2).inverse(), image);
+    // the re-render is the written image
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", f);
+    const cv::Mat written = cv::imread((s.dir / "image_02" / "0000" / name).string());
+    CHECK(cv::norm(image, written, cv::NORM_INF) == 0.0);
+    for (const Label& lab : s.sum.labels[static_cast<std::size_t>(f)]) {
+      if (lab.truncated != 0 || lab.visible_fraction < 0.999 || lab.visible_pixels < 50) continue;
+      int x1 = 1 << 30, y1 = 1 << 30, x2 = -1, y2 = -1;
+      for (int y = 0; y < renderer.height(); ++y)
+        for (int x = 0; x < renderer.width(); ++x) {
+          const auto sid = renderer.surface_at(x, y);
+          if (sid == Renderer::kNone || surfaces[sid].object != lab.object) continue;
+          x1 = std::min(x1, x), x2 = std::max(x2, x), y1 = std::min(y1, y), y2 = std::max(y2, y);
+        }
+      // pixel centres inside the silhouette: the first covered pixel is within 1 px inside the true extreme
+      CHECK(x1 >= lab.x1 - 1e-6);
+      CHECK(x1 < lab.x1 + 1.0);
+      CHECK(x2 <= lab.x2 + 1e-6);
+      CHECK(x2 > lab.x2 - 1.0);
+      CHECK(y1 >= lab.y1 - 1e-6);
+      CHECK(y1 < lab.y1 + 1.0);
+      CHECK(y2 <= lab.y2 + 1e-6);
+      CHECK(y2 > lab.y2 - 1.0);
+      worst = std::max({worst, x1 - lab.x1, lab.x2 - x2, y1 - lab.y1, lab.y2 - y2});
+      ++compared;
+    }
+  }
+  CHECK(compared >= 8);
+  MESSAGE(compared << " unoccluded silhouettes, worst inset " << worst << " px (bound 1 px)");
+}
+
+TEST_CASE("kinematics: noise-free 100 Hz IMU integrated from ground truth reproduces the raw oxts poses") {
+  SimOptions o;
+  o.out_dir = scratch("imu").string();
+  o.scenario = "urban";
+  o.frames = 260;  // ~27 s: both turns, the braking and the slope
+  o.noise = ImuNoise::none();
+  o.render = false;
+  SimSummary sum;
+  std::string err;
+  REQUIRE_MESSAGE(generate_sequence(o, &sum, &err), err);
+  const gnss::LocalTangentPlane ltp(o.origin);
+  const fs::path data = fs::path(o.out_dir) / "raw" / "0000" / "oxts" / "data";
+  std::vector<OxtsPose> rec;
+  for (int k = 0; k < sum.imu_records_written; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%010d.txt", k);
+    rec.push_back(parse_oxts(slurp(data / name), ltp, sum.p_origin_N));
+  }
+  const auto stamps = lines_of(fs::path(o.out_dir) / "raw" / "0000" / "oxts" / "timestamps.txt");
+  const double h = 0.01;
+  for (std::size_t k = 1; k < stamps.size(); ++k) CHECK(std::abs(stamp_seconds(stamps[k]) - stamp_seconds(stamps[k - 1]) - h) < 2e-9);
+
+  // Maxima of the derivatives the error bound needs, from the analytic trajectory (1 ms central differences;
+  // 1.5x covers peaks between the sampled instants).
+  double w_max = 0, dw_max = 0, ddw_max = 0, f_max = 0, dda_max = 0;
+  const EgoTrajectory& ego = sum.scenario.ego;
+  const double d = 1e-3, T = stamp_seconds(stamps.back());
+  for (double t = d; t < T - d; t += 0.005) {
+    const EgoState a = ego.state(t - d), b = ego.state(t), c = ego.state(t + d);
+    w_max = std::max(w_max, b.omega_B.norm());
+    dw_max = std::max(dw_max, ((c.omega_B - a.omega_B) / (2 * d)).norm());
+    ddw_max = std::max(ddw_max, ((c.omega_B - 2 * b.omega_B + a.omega_B) / (d * d)).norm());
+    f_max = std::max(f_max, b.f_B.norm());
+    dda_max = std::max(dda_max, ((c.a_N - 2 * b.a_N + a.a_N) / (d * d)).norm());
+  }
+  w_max *= 1.5, dw_max *= 1.5, ddw_max *= 1.5, f_max *= 1.5, dda_max *= 1.5;
+
+  // Trapezoidal strapdown over windows of n = 100 steps, each started from the ground truth:
+  //   R+ = R Exp(h (w_k + w_k+1) / 2)   v+ = v + h (a_k + a_k+1) / 2   p+ = p + h v + h^2 (2 a_k + a_k+1) / 6
+  // with a = R f + g. Per step: rotation error <= h^3/12 (|w''| + |w||w'|) (trapezoid + coning term);
+  // velocity <= h^3/12 |a''| + h |f| e_R; position <= h^4/16 |a''| + h e_v + h^2/2 |f| e_R; summed over n
+  // steps (worst case, no cancellation), plus 2e-7 m for the 14-digit latitude in the written records.
+  const int n = 100;
+  const double eR = n * h * h * h / 12.0 * (ddw_max + w_max * dw_max);
+  const double ev = n * h * h * h / 12.0 * dda_max + n * h * f_max * eR;
+  const double ep = n * (h * h * h * h / 16.0 * dda_max + h * ev + 0.5 * h * h * f_max * eR) + 2e-7;
+  const Eigen::Vector3d g(0, 0, -kGravity);
+  double worst_R = 0, worst_v = 0, worst_p = 0;
+  int windows = 0;
+  for (std::size_t k0 = 0; k0 + n < rec.size(); k0 += n) {
+    Eigen::Matrix3d R = rec[k0].R;
+    Eigen::Vector3d v = rec[k0].v, p = rec[k0].p;
+    for (std::size_t k = k0; k < k0 + n; ++k) {
+      const Eigen::Vector3d a0 = R * rec[k].accel + g;
+      const Eigen::Matrix3d R1 = R * SO3<double>::exp(0.5 * h * (rec[k].gyro + rec[k + 1].gyro)).matrix();
+      const Eigen::Vector3d a1 = R1 * rec[k + 1].accel + g;
+      p += h * v + h * h / 6.0 * (2.0 * a0 + a1);
+      v += 0.5 * h * (a0 + a1);
+      R = R1;
+    }
+    const OxtsPose& gt = rec[k0 + n];
+    worst_R = std::max(worst_R, SO3<double>(Eigen::Matrix3d(gt.R.transpose() * R)).log().norm());
+    worst_v = std::max(worst_v, (v - gt.v).norm());
+    worst_p = std::max(worst_p, (p - gt.p).norm());
+    ++windows;
+  }
+  CHECK(windows >= 25);
+  CHECK(worst_R <= eR);
+  CHECK(worst_v <= ev);
+  CHECK(worst_p <= ep);
+  MESSAGE(windows << " one-second windows: rotation " << worst_R << " rad (bound " << eR << "), velocity " << worst_v
+                  << " m/s (bound " << ev << "), position " << worst_p << " m (bound " << ep << ")");
+}
+
+TEST_CASE("IMU noise: measured minus true matches the configured densities") {
+  const EgoTrajectory& ego = shared_urban().sum.scenario.ego;
+  ImuNoise noise;  // defaults, with larger biases switched off to see the white noise alone
+  noise.gyro_bias_random_walk = noise.accel_bias_random_walk = 0.0;
+  noise.gyro_bias_initial = noise.accel_bias_initial = 0.0;
+  const int n = 3000;
+  const auto rec = synthesize_imu(ego, 0.0, n, 0.01, noise, 5);
+  double sg = 0, sa = 0;
+  for (const auto& r : rec) sg += (r.gyro - r.truth.omega_B).squaredNorm(), sa += (r.accel - r.truth.f_B).squaredNorm();
+  sg = std::sqrt(sg / (3.0 * n)), sa = std::sqrt(sa / (3.0 * n));
+  // discrete sigma = density * sqrt(rate); a sample standard deviation of 3n values is within 5% at > 6 sigma
+  CHECK(std::abs(sg / (noise.gyro_noise_density * 10.0) - 1.0) < 0.05);
+  CHECK(std::abs(sa / (noise.accel_noise_density * 10.0) - 1.0) < 0.05);
+  // bias random walk: after N steps the spread is sigma_b sqrt(N dt); check over 200 independent walks
+  ImuNoise walk = ImuNoise::none();
+  walk.gyro_bias_random_walk = 1e-4;
+  double var = 0.0;
+  for (unsigned s = 0; s < 200; ++s) var += synthesize_imu(ego, 0.0, 101, 0.01, walk, 100 + s).back().bg.squaredNorm();
+  const double spread = std::sqrt(var / 600.0);
+  CHECK(std::abs(spread / (1e-4 * std::sqrt(1.0)) - 1.0) < 0.15);  // 600 samples: 1/sqrt(2*600) = 3% sigma
+  MESSAGE("gyro noise " << sg << " rad/s, accel noise " << sa << " m/s^2, bias walk spread after 1 s " << spread);
+}
+
+TEST_CASE("bad IMU stretches: duplicates, time-stamp errors and gaps where stated, the rest untouched") {
+  SimOptions o;
+  o.scenario = "stop-and-go";
+  o.frames = 150;
+  o.render = false;
+  o.seed = 4;
+  o.out_dir = scratch("clean").string();
+  SimSummary clean_sum, bad_sum;
+  std::string err;
+  REQUIRE(generate_sequence(o, &clean_sum, &err));
+  o.bad_imu = true;
+  o.bad_stretches = 6;
+  o.out_dir = scratch("bad").string();
+  REQUIRE(generate_sequence(o, &bad_sum, &err));
+  REQUIRE(bad_sum.bad_stretches.size() == 6);
+  auto records = [](const fs::path& dir, int n) {
+    std::vector<std::string> r;
+    for (int k = 0; k < n; ++k) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%010d.txt", k);
+      r.push_back(slurp(dir / "raw" / "0000" / "oxts" / "data" / name));
+    }
+    return r;
+  };
+  const auto clean = records(scratch("clean"), clean_sum.imu_records_written);
+  const auto bad = records(scratch("bad"), bad_sum.imu_records_written);
+  const auto clean_t = lines_of(scratch("clean") / "raw" / "0000" / "oxts" / "timestamps.txt");
+  const auto bad_t = lines_of(scratch("bad") / "raw" / "0000" / "oxts" / "timestamps.txt");
+  int gap_records = 0;
+  for (const auto& b : bad_sum.bad_stretches) gap_records += b.kind == BadStretch::Gap ? b.count : 0;
+  CHECK(bad_sum.imu_records_written == clean_sum.imu_records_written - gap_records);
+  CHECK(bad.size() == bad_t.size());
+  // map written index -> clean index
+  std::vector<int> source;
+  std::vector<bool> gone(clean.size(), false);
+  for (const auto& b : bad_sum.bad_stretches)
+    if (b.kind == BadStretch::Gap)
+      for (int k = 0; k < b.count; ++k) gone[static_cast<std::size_t>(b.first + k)] = true;
+  for (int k = 0; k < static_cast<int>(clean.size()); ++k)
+    if (!gone[static_cast<std::size_t>(k)]) source.push_back(k);
+  REQUIRE(source.size() == bad.size());
+  std::vector<int> kind_of(clean.size(), -1);
+  for (const auto& b : bad_sum.bad_stretches) {
+    CHECK(b.count * 0.01 <= 0.1 + 1e-12);  // every stretch within 0.1 s
+    if (b.kind == BadStretch::Duplicate)
+      for (int k = 1; k <= b.count; ++k) kind_of[static_cast<std::size_t>(b.first + k)] = BadStretch::Duplicate;
+    if (b.kind == BadStretch::TimeStep) {
+      kind_of[static_cast<std::size_t>(b.first)] = BadStretch::TimeStep;
+      CHECK(b.time_error >= -0.05 - 1e-12);
+      CHECK(b.time_error <= -0.02 + 1e-12);
+    }
+  }
+  int dup = 0, step = 0, untouched = 0;
+  for (std::size_t i = 0; i < bad.size(); ++i) {
+    const int k = source[i];
+    switch (kind_of[static_cast<std::size_t>(k)]) {
+      case BadStretch::Duplicate:
+        CHECK(bad[i] == bad[i - 1]);  // a copy of the record before, time stamp included
+        CHECK(bad_t[i] == bad_t[i - 1]);
+        CHECK(bad[i] != clean[static_cast<std::size_t>(k)]);
+        ++dup;
+        break;
+      case BadStretch::TimeStep:
+        CHECK(bad[i] == clean[static_cast<std::size_t>(k)]);
+        CHECK(stamp_seconds(bad_t[i]) < stamp_seconds(bad_t[i - 1]));  // goes back in time
+        ++step;
+        break;
+      default:
+        CHECK(bad[i] == clean[static_cast<std::size_t>(k)]);
+        CHECK(bad_t[i] == clean_t[static_cast<std::size_t>(k)]);
+        ++untouched;
+    }
+  }
+  // gaps: time stamp jumps of (count + 1) * 10 ms
+  for (const auto& b : bad_sum.bad_stretches) {
+    if (b.kind != BadStretch::Gap) continue;
+    const auto it = std::find(source.begin(), source.end(), b.first + b.count);
+    REQUIRE(it != source.end());
+    const std::size_t i = static_cast<std::size_t>(it - source.begin());
+    CHECK(std::abs(stamp_seconds(bad_t[i]) - stamp_seconds(bad_t[i - 1]) - 0.01 * (b.count + 1)) < 2e-9);
+  }
+  CHECK(dup >= 2 * 2);
+  CHECK(step == 2);
+  MESSAGE(bad_sum.bad_stretches.size() << " stretches: " << dup << " duplicated records, " << step
+                                       << " time-stamp errors, " << gap_records << " records missing; " << untouched
+                                       << " records untouched");
+}
+
+TEST_CASE("texture: every scenario's frames have trackable Shi-Tomasi corners across the image") {
+  for (const auto& name : scenario_names()) {
+    SimOptions o;
+    o.scenario = name;
+    o.frames = 12;
+    o.seed = 2;
+    o.out_dir = scratch("tex-" + name).string();
+    std::string err;
+    REQUIRE_MESSAGE(generate_sequence(o, nullptr, &err), err);
+    int min_corners = 1 << 30, min_columns = 99;
+    double min_tracked = 1.0;
+    int min_tracked_count = 1 << 30;
+    cv::Mat prev;
+    std::vector<cv::Point2f> prev_pts;
+    for (int f = 0; f < o.frames; ++f) {
+      char file[32];
+      std::snprintf(file, sizeof(file), "%06d.png", f);
+      cv::Mat grey = cv::imread((fs::path(o.out_dir) / "image_02" / "0000" / file).string(), cv::IMREAD_GRAYSCALE);
+      REQUIRE(!grey.empty());
+      std::vector<cv::Point2f> pts;
+      // the front-end's detector settings: up to 1000 corners, quality 0.01, 10 px apart
+      cv::goodFeaturesToTrack(grey, pts, 1000, 0.01, 10.0);
+      int columns[8] = {0};
+      for (const auto& p : pts) columns[std::min(7, static_cast<int>(p.x / (grey.cols / 8.0)))]++;
+      int filled = 0;
+      for (int c : columns) filled += c >= 5;
+      min_corners = std::min(min_corners, static_cast<int>(pts.size()));
+      min_columns = std::min(min_columns, filled);
+      if (f > 0 && !prev_pts.empty()) {  // pyramidal LK with a forward-backward check of 0.5 px
+        std::vector<cv::Point2f> fwd, back;
+        std::vector<unsigned char> st1, st2;
+        std::vector<float> e1, e2;
+        cv::calcOpticalFlowPyrLK(prev, grey, prev_pts, fwd, st1, e1, cv::Size(21, 21), 3);
+        cv::calcOpticalFlowPyrLK(grey, prev, fwd, back, st2, e2, cv::Size(21, 21), 3);
+        int good = 0;
+        for (std::size_t i = 0; i < prev_pts.size(); ++i)
+          good += st1[i] && st2[i] && cv::norm(back[i] - prev_pts[i]) < 0.5;
+        min_tracked = std::min(min_tracked, static_cast<double>(good) / prev_pts.size());
+        min_tracked_count = std::min(min_tracked_count, good);
+      }
+      prev = grey, prev_pts = pts;
+    }
+    CHECK_MESSAGE(min_corners >= 300, name);
+    CHECK_MESSAGE(min_columns >= 7, name);
+    // A sliding-window front-end keeps ~150 tracked features (VINS-Mono's default max_cnt); corners that
+    // leave the image or move beyond LK's reach (ground next to the car at highway speed) are not
+    // counted against the texture, so the requirement is on the number tracked, not on the fraction.
+    CHECK_MESSAGE(min_tracked_count >= 150, name);
+    MESSAGE(name << ": at least " << min_corners << " corners per frame, in >= " << min_columns << " of 8 columns; at least "
+                 << min_tracked_count << " (" << 100 * min_tracked << "%) tracked frame to frame");
+  }
+}
+
+TEST_CASE("objects: label trajectories are continuous and physically plausible") {
+  const Shared& s = shared_urban();
+  const gnss::LocalTangentPlane ltp(s.opt.origin);
+  const auto oxts = lines_of(s.dir / "oxts" / "0000.txt");
+  const Eigen::Matrix4d T_C0_B = s.sum.calib.T_C0_B();
+  std::map<int, std::vector<std::pair<double, Eigen::Vector4d>>> tracks;  // track -> (t, x y z yaw in N)
+  std::map<int, std::string> type;
+  for (std::size_t f = 0; f < s.sum.labels.size(); ++f) {
+    const OxtsPose o = parse_oxts(oxts[f], ltp, s.sum.p_origin_N);
+    Eigen::Matrix4d T_NB = Eigen::Matrix4d::Identity();
+    T_NB.topLeftCorner<3, 3>() = o.R, T_NB.topRightCorner<3, 1>() = o.p;
+    const Eigen::Matrix4d T_N_C0 = T_NB * T_C0_B.inverse();
+    for (const Label& l : s.sum.labels[f]) {
+      const Eigen::Vector3d p = (T_N_C0 * Eigen::Vector4d(l.x, l.y, l.z, 1.0)).head<3>();
+      const Eigen::Vector3d d = T_N_C0.topLeftCorner<3, 3>() * Eigen::Vector3d(std::cos(l.rotation_y), 0, -std::sin(l.rotation_y));
+      tracks[l.track].push_back({s.sum.frame_times[f], Eigen::Vector4d(p.x(), p.y(), p.z(), std::atan2(d.y(), d.x()))});
+      type[l.track] = l.type;
+    }
+  }
+  double v_car = 0, v_ped = 0, yaw_rate = 0;
+  for (const auto& [id, tr] : tracks)
+    for (std::size_t k = 1; k < tr.size(); ++k) {
+      const double dt = tr[k].first - tr[k - 1].first;
+      const double v = (tr[k].second.head<3>() - tr[k - 1].second.head<3>()).norm() / dt;
+      (type[id] == "Pedestrian" ? v_ped : v_car) = std::max(type[id] == "Pedestrian" ? v_ped : v_car, v);
+      yaw_rate = std::max(yaw_rate, std::abs(wrap_angle(tr[k].second.w() - tr[k - 1].second.w())) / dt);
+    }
+  CHECK(v_car < 20.0);    // urban traffic: 14 m/s fastest
+  CHECK(v_ped < 2.5);     // walking
+  CHECK(yaw_rate < 1.0);  // cars on roads with radius >= 15 m
+  MESSAGE(tracks.size() << " tracks: max speed " << v_car << " m/s (vehicles), " << v_ped << " m/s (pedestrians), max yaw rate "
+                        << yaw_rate << " rad/s");
+}
+
+#ifdef DYNAVIG_SIM_BIN
+TEST_CASE("command line: clear errors and non-zero exits for bad arguments") {
+  const std::string bin = DYNAVIG_SIM_BIN;
+  const fs::path dir = scratch("cli");
+  const fs::path file = dir / "a-file";
+  std::ofstream(file) << "x";
+  auto run = [&](const std::string& args) {
+    const std::string cmd = bin + " " + args + " --quiet > " + (dir / "log").string() + " 2>&1";
+    const int rc = std::system(cmd.c_str());
+    return std::make_pair(rc, slurp(dir / "log"));
+  };
+  auto [rc1, out1] = run("--out " + (file / "sub").string() + " --frames 2");
+  CHECK(rc1 != 0);
+  CHECK(out1.find("cannot create directory") != std::string::npos);
+  auto [rc0, out0] = run("--out " + file.string() + " --frames 2");
+  CHECK(rc0 != 0);
+  CHECK(out0.find("exists and is not a directory") != std::string::npos);
+  auto [rc2, out2] = run("--out " + (dir / "x").string() + " --scenario moon");
+  CHECK(rc2 != 0);
+  CHECK(out2.find("unknown scenario 'moon'") != std::string::npos);
+  auto [rc3, out3] = run("--out " + (dir / "x").string() + " --frames 0");
+  CHECK(rc3 != 0);
+  CHECK(out3.find("--frames must be positive") != std::string::npos);
+  auto [rc4, out4] = run("--out " + (dir / "x").string() + " --frames -3");
+  CHECK(rc4 != 0);
+  auto [rc5, out5] = run("--frames 3");
+  CHECK(rc5 != 0);
+  CHECK(out5.find("--out") != std::string::npos);
+  auto [rc6, out6] = run("--out " + (dir / "x").string() + " --seq 12");
+  CHECK(rc6 != 0);
+  CHECK(out6.find("four digits") != std::string::npos);
+  auto [rc7, out7] = run("--out " + (dir / "ok").string() + " --frames 2 --scenario highway");
+  CHECK(rc7 == 0);
+  CHECK(fs::exists(dir / "ok" / "image_02" / "0000" / "000001.png"));
+  CHECK(fs::exists(dir / "ok" / "sim" / "0000.json"));
+}
+#endif
+
+TEST_CASE("cleanup") {
+  std::error_code ec;
+  fs::remove_all(fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid())), ec);
+  CHECK(!ec);
+}
