@@ -19,10 +19,16 @@
 namespace dynavig {
 namespace lie_detail {
 
+// The floating-point type underneath Scalar (a jet specialises this to its value type).
+template <typename Scalar>
+struct BaseScalar {
+  using type = Scalar;
+};
+
 template <typename Scalar>
 Scalar small_angle() {
-  using std::pow;
-  return Scalar(pow(double(std::numeric_limits<Scalar>::epsilon()), 0.125));
+  using Base = typename BaseScalar<Scalar>::type;
+  return Scalar(Base(std::pow(double(std::numeric_limits<Base>::epsilon()), 0.125)));
 }
 
 // Coefficient functions of the angle theta; each returns its value, stable for all theta >= 0.

@@ -35,13 +35,21 @@ class SO3 {
     using std::cos;
     using std::sin;
     using std::sqrt;
+    // q = (cos(t/2), sin(t/2)/t * phi). Below the switch angle both come from their series in t^2, so no
+    // square root is taken at t = 0 (where a jet's derivative of sqrt would be infinite).
     const Scalar theta2 = phi.squaredNorm();
-    const Scalar theta = sqrt(theta2);
-    const Scalar half = theta / Scalar(2);
-    // q = (cos(t/2), sin(t/2)/t * phi); sin(t/2)/t = sinc(t/2)/2.
-    const Scalar imag_factor = lie_detail::sinc(half) / Scalar(2);
+    const Scalar small = lie_detail::small_angle<Scalar>();
+    Scalar real, imag_factor;
+    if (theta2 < small * small) {
+      real = Scalar(1) - theta2 / Scalar(8) + theta2 * theta2 / Scalar(384);
+      imag_factor = Scalar(0.5) - theta2 / Scalar(48) + theta2 * theta2 / Scalar(3840);
+    } else {
+      const Scalar theta = sqrt(theta2);
+      real = cos(theta / Scalar(2));
+      imag_factor = sin(theta / Scalar(2)) / theta;
+    }
     SO3 out;
-    out.q_ = Quaternion(cos(half), imag_factor * phi.x(), imag_factor * phi.y(), imag_factor * phi.z());
+    out.q_ = Quaternion(real, imag_factor * phi.x(), imag_factor * phi.y(), imag_factor * phi.z());
     if (J_R_phi) *J_R_phi = right_jacobian(phi);
     return out;
   }

@@ -1,0 +1,394 @@
+#pragma once
+// A non-linear least-squares problem: parameter blocks with their manifolds, and residuals of the
+// residual concept (residual.hpp), grouped by type so the hot loops run on fixed-size Eigen blocks with
+// one virtual call per residual and stage, never per scalar.
+//
+// Blocks are the caller's memory (as in Ceres): the problem keeps pointers, the solver writes the
+// solution back in place. A block is free, constant, or eliminated (a 3-D point, tangent size 3, removed
+// by the Schur complement; each residual touches at most one eliminated block).
+
+#include <Eigen/Core>
+
+#include <array>
+#include <cmath>
+#include <initializer_list>
+#include <limits>
+#include <memory>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include "dynavig/solver/loss.hpp"
+#include "dynavig/solver/manifold.hpp"
+
+namespace dynavig::solver {
+
+template <typename Scalar>
+struct ParameterBlock {
+  using PlusFn = void (*)(const Scalar* x, const Scalar* delta, Scalar* x_plus);
+  using MinusFn = void (*)(const Scalar* y, const Scalar* x, Scalar* delta);
+  Scalar* values = nullptr;
+  int ambient = 0;
+  int tangent = 0;
+  PlusFn plus = nullptr;
+  MinusFn minus = nullptr;
+  bool constant = false;
+  bool eliminated = false;
+};
+
+// Where each block's tangent lives in the linear system, filled by the solver before linearising.
+struct SystemLayout {
+  std::vector<int> pose_offset;  // per block: offset in the reduced system, -1 if constant or eliminated
+  std::vector<int> point_index;  // per block: index among eliminated points, -1 otherwise
+  int reduced_size = 0;
+};
+
+template <typename Scalar>
+class ResidualGroupBase {
+ public:
+  virtual ~ResidualGroupBase() = default;
+  virtual int size() const = 0;
+  virtual int num_blocks() const = 0;
+  virtual int num_residuals() const = 0;
+  virtual const int* block_ids(int l) const = 0;
+  // Slots of the pose-point coupling W for residual l (one per block, -1 where unused).
+  virtual int* w_slots(int l) = 0;
+  virtual void allocate(int num_buffers) = 0;
+
+  // Evaluates residuals [begin, end) at the block values `values` (indexed by block id) into buffer
+  // `buffer`, with tangent Jacobians when `jacobians`, applying the robust correction. Returns the cost
+  // 0.5 sum rho(|r|^2), or NaN when a residual fails or is not finite.
+  virtual Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout, int buffer,
+                          bool jacobians) = 0;
+  // H(row block of block k, lower part) += J_k^T J_m for the residual's free blocks m at or before k;
+  // g(k) += J_k^T r. H is column-major with leading dimension ld.
+  virtual void add_pose_row(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const = 0;
+  // For residual l's eliminated block k: V += J_k^T J_k, gp += J_k^T r, W(slot of m) += J_m^T J_k.
+  virtual void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
+                         Scalar* W) const = 0;
+  // Sum over [begin, end) of -(r . J dx + 0.5 |J dx|^2): the decrease the linear model predicts.
+  virtual Scalar model_decrease(int begin, int end, const SystemLayout& layout, int buffer, const Scalar* dx_pose,
+                                const Scalar* dx_points) const = 0;
+  // Raw access for marginalisation: whitened, corrected residual and row-major Jacobian of block k.
+  virtual const Scalar* residual(int l, int buffer) const = 0;
+  virtual const Scalar* jacobian(int l, int k, int buffer) const = 0;
+  virtual int tangent_size(int k) const = 0;
+};
+
+template <typename R>
+class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
+ public:
+  using Scalar = typename R::Scalar;
+  static constexpr int M = R::kNumResiduals;
+  static constexpr int K = int(R::kTangentSizes.size());
+
+  void add(const R& residual, const std::array<int, K>& blocks, const Loss<Scalar>& loss) {
+    residuals_.push_back(residual);
+    blocks_.push_back(blocks);
+    losses_.push_back(loss);
+    std::array<int, K> none;
+    none.fill(-1);
+    slots_.push_back(none);
+  }
+
+  int size() const override { return int(residuals_.size()); }
+  int num_blocks() const override { return K; }
+  int num_residuals() const override { return M; }
+  int tangent_size(int k) const override { return R::kTangentSizes[k]; }
+  const int* block_ids(int l) const override { return blocks_[l].data(); }
+  int* w_slots(int l) override { return slots_[l].data(); }
+
+  void allocate(int num_buffers) override {
+    for (int b = 0; b < num_buffers; ++b) storage_[b].resize(std::size_t(size()) * kStride);
+  }
+
+  Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout, int buffer,
+                  bool want_jacobians) override {
+    Scalar cost(0);
+    for (int l = begin; l < end; ++l) {
+      Scalar* out = storage_[buffer].data() + std::size_t(l) * kStride;
+      const Scalar* block_values[K];
+      Scalar* jacobians[K];
+      for (int k = 0; k < K; ++k) {
+        const int b = blocks_[l][k];
+        block_values[k] = values[b];
+        const bool free = layout.pose_offset[b] >= 0 || layout.point_index[b] >= 0;
+        jacobians[k] = (want_jacobians && free) ? out + M + kJacobianOffset[k] : nullptr;
+      }
+      if (!residuals_[l].evaluate(block_values, out, want_jacobians ? jacobians : nullptr)) {
+        return std::numeric_limits<Scalar>::quiet_NaN();
+      }
+      Eigen::Map<Eigen::Matrix<Scalar, M, 1>> r(out);
+      if (!r.allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
+      const Scalar s = r.squaredNorm();
+      Scalar rho(0), rho1(0), rho2(0);
+      losses_[l].evaluate(s, &rho, &rho1, &rho2);
+      cost += Scalar(0.5) * rho;
+      if (losses_[l].kind == LossKind::kTrivial) {
+        if (want_jacobians && !jacobians_finite(out, jacobians)) return std::numeric_limits<Scalar>::quiet_NaN();
+        continue;
+      }
+      const auto c = losses_[l].correction(s, rho1, rho2);
+      if (want_jacobians) {
+        for (int k = 0; k < K; ++k) {
+          if (!jacobians[k]) continue;
+          Eigen::Map<Eigen::Matrix<Scalar, M, Eigen::Dynamic, Eigen::RowMajor>> J(jacobians[k], M, R::kTangentSizes[k]);
+          if (c.alpha_over_s != Scalar(0)) J -= c.alpha_over_s * r * (r.transpose() * J);
+          J *= c.jacobian_scale;
+        }
+        if (!jacobians_finite(out, jacobians)) return std::numeric_limits<Scalar>::quiet_NaN();
+      }
+      r *= c.residual_scale;
+    }
+    return cost;
+  }
+
+  void add_pose_row(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const override {
+    static_dispatch_rows(l, k, layout, buffer, H, ld, g, std::make_integer_sequence<int, K>());
+  }
+
+  void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
+                 Scalar* W) const override {
+    add_point_impl(l, k, layout, buffer, V, gp, W, std::make_integer_sequence<int, K>());
+  }
+
+  Scalar model_decrease(int begin, int end, const SystemLayout& layout, int buffer, const Scalar* dx_pose,
+                        const Scalar* dx_points) const override {
+    Scalar total(0);
+    for (int l = begin; l < end; ++l) {
+      const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
+      Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
+      Eigen::Matrix<Scalar, M, 1> Jdx = Eigen::Matrix<Scalar, M, 1>::Zero();
+      accumulate_jdx(l, layout, base, dx_pose, dx_points, Jdx, std::make_integer_sequence<int, K>());
+      total -= r.dot(Jdx) + Scalar(0.5) * Jdx.squaredNorm();
+    }
+    return total;
+  }
+
+  const Scalar* residual(int l, int buffer) const override {
+    return storage_[buffer].data() + std::size_t(l) * kStride;
+  }
+  const Scalar* jacobian(int l, int k, int buffer) const override {
+    return storage_[buffer].data() + std::size_t(l) * kStride + M + kJacobianOffset[k];
+  }
+
+ private:
+  static constexpr std::array<int, K> jacobian_offsets() {
+    std::array<int, K> offsets{};
+    int total = 0;
+    for (int k = 0; k < K; ++k) {
+      offsets[k] = total;
+      total += M * R::kTangentSizes[k];
+    }
+    return offsets;
+  }
+  static constexpr int stride() {
+    int total = M;
+    for (int k = 0; k < K; ++k) total += M * R::kTangentSizes[k];
+    return total;
+  }
+  static constexpr std::array<int, K> kJacobianOffset = jacobian_offsets();
+  static constexpr int kStride = stride();
+
+  template <int k>
+  using JacobianMap = Eigen::Map<const Eigen::Matrix<Scalar, M, R::kTangentSizes[k],
+                                                     (R::kTangentSizes[k] == 1 && M != 1) ? Eigen::ColMajor : Eigen::RowMajor>>;
+
+  static bool jacobians_finite(const Scalar* out, Scalar* const* jacobians) {
+    (void)out;
+    for (int k = 0; k < K; ++k) {
+      if (!jacobians[k]) continue;
+      for (int i = 0; i < M * R::kTangentSizes[k]; ++i) {
+        if (!std::isfinite(jacobians[k][i])) return false;
+      }
+    }
+    return true;
+  }
+
+  // H block (row block of k, column block of m) += J_k^T J_m for each free m with offset <= offset of k.
+  template <int... ms>
+  void static_dispatch_rows(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g,
+                            std::integer_sequence<int, ms...>) const {
+    // Select the compile-time k, then loop over the compile-time m's.
+    (void)std::initializer_list<int>{(ms == k ? (add_row_for<ms>(l, layout, buffer, H, ld, g), 0) : 0)...};
+  }
+
+  template <int k>
+  void add_row_for(int l, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const {
+    constexpr int Tk = R::kTangentSizes[k];
+    const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
+    Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
+    const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
+    const int row = layout.pose_offset[blocks_[l][k]];
+    Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += Jk.transpose() * r;
+    add_row_columns<k>(l, layout, base, Jk, H, ld, row, std::make_integer_sequence<int, K>());
+  }
+
+  template <int k, int... ms>
+  void add_row_columns(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jk, Scalar* H,
+                       int ld, int row, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_block<k, ms>(l, layout, base, Jk, H, ld, row), 0)...};
+  }
+
+  template <int k, int m>
+  void add_block(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jk, Scalar* H, int ld,
+                 int row) const {
+    const int col = layout.pose_offset[blocks_[l][m]];
+    if (col < 0 || col > row) return;
+    constexpr int Tk = R::kTangentSizes[k];
+    constexpr int Tm = R::kTangentSizes[m];
+    const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
+    Eigen::Map<Eigen::Matrix<Scalar, Tk, Tm>, 0, Eigen::OuterStride<>> block(H + row + std::size_t(col) * ld,
+                                                                              Eigen::OuterStride<>(ld));
+    block.noalias() += Jk.transpose() * Jm;
+  }
+
+  template <int... ms>
+  void add_point_impl(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp, Scalar* W,
+                      std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, buffer, V, gp, W), 0) : 0)...};
+  }
+
+  template <int k>
+  void add_point_for(int l, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp, Scalar* W) const {
+    if constexpr (R::kTangentSizes[k] == 3) {
+      const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
+      Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
+      const JacobianMap<k> Jp(base + M + kJacobianOffset[k]);
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += Jp.transpose() * Jp;
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += Jp.transpose() * r;
+      add_couplings<k>(l, layout, base, Jp, W, std::make_integer_sequence<int, K>());
+    }
+  }
+
+  template <int k, int... ms>
+  void add_couplings(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jp, Scalar* W,
+                     std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_coupling<k, ms>(l, layout, base, Jp, W), 0)...};
+  }
+
+  template <int k, int m>
+  void add_coupling(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jp, Scalar* W) const {
+    if (m == k || layout.pose_offset[blocks_[l][m]] < 0) return;
+    constexpr int Tm = R::kTangentSizes[m];
+    const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
+    Eigen::Map<Eigen::Matrix<Scalar, Tm, 3>>(W + slots_[l][m]).noalias() += Jm.transpose() * Jp;
+  }
+
+  template <int... ms>
+  void accumulate_jdx(int l, const SystemLayout& layout, const Scalar* base, const Scalar* dx_pose,
+                      const Scalar* dx_points, Eigen::Matrix<Scalar, M, 1>& Jdx, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_jdx<ms>(l, layout, base, dx_pose, dx_points, Jdx), 0)...};
+  }
+
+  template <int k>
+  void add_jdx(int l, const SystemLayout& layout, const Scalar* base, const Scalar* dx_pose, const Scalar* dx_points,
+               Eigen::Matrix<Scalar, M, 1>& Jdx) const {
+    constexpr int Tk = R::kTangentSizes[k];
+    const int b = blocks_[l][k];
+    const Scalar* dx = nullptr;
+    if (layout.pose_offset[b] >= 0) {
+      dx = dx_pose + layout.pose_offset[b];
+    } else if (layout.point_index[b] >= 0) {
+      dx = dx_points + 3 * layout.point_index[b];
+    } else {
+      return;
+    }
+    const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
+    Jdx.noalias() += Jk * Eigen::Map<const Eigen::Matrix<Scalar, Tk, 1>>(dx);
+  }
+
+  std::vector<R> residuals_;
+  std::vector<std::array<int, K>> blocks_;
+  std::vector<std::array<int, K>> slots_;
+  std::vector<Loss<Scalar>> losses_;
+  std::vector<Scalar> storage_[2];  // [r | J_0 | J_1 ...] per residual; two buffers: current and trial
+};
+
+template <typename Scalar>
+class Problem {
+ public:
+  using Block = ParameterBlock<Scalar>;
+
+  // Adds (or finds) the block at `values` with manifold Manifold (manifold.hpp). Returns its id.
+  template <typename Manifold>
+  int add_parameter_block(Scalar* values) {
+    return add_parameter_block(values, Manifold::kAmbient, Manifold::kTangent, &Manifold::template plus<Scalar>,
+                               &Manifold::template minus<Scalar>);
+  }
+  int add_parameter_block(Scalar* values, int ambient, int tangent, typename Block::PlusFn plus,
+                          typename Block::MinusFn minus) {
+    const auto found = index_.find(values);
+    if (found != index_.end()) return found->second;
+    Block block;
+    block.values = values;
+    block.ambient = ambient;
+    block.tangent = tangent;
+    block.plus = plus;
+    block.minus = minus;
+    blocks_.push_back(block);
+    index_.emplace(values, int(blocks_.size()) - 1);
+    return int(blocks_.size()) - 1;
+  }
+
+  int block_id(const Scalar* values) const {
+    const auto found = index_.find(const_cast<Scalar*>(values));
+    return found == index_.end() ? -1 : found->second;
+  }
+  void set_constant(int id, bool constant = true) { blocks_[id].constant = constant; }
+  // Marks a 3-D point block for elimination by the Schur complement; false if its tangent is not 3.
+  bool set_eliminated(int id, bool eliminated = true) {
+    if (blocks_[id].tangent != 3) return false;
+    blocks_[id].eliminated = eliminated;
+    return true;
+  }
+
+  // Adds a residual on the blocks `blocks` (ids, in the residual's block order).
+  template <typename R>
+  void add_residual(const R& residual, const std::array<int, int(R::kTangentSizes.size())>& blocks,
+                    const Loss<Scalar>& loss = Loss<Scalar>::trivial()) {
+    group<R>().add(residual, blocks, loss);
+    ++num_residual_blocks_;
+  }
+
+  // Adds a residual group of the caller's making (e.g. a marginalisation prior, marginalization.hpp).
+  void add_group(std::unique_ptr<ResidualGroupBase<Scalar>> group) {
+    num_residual_blocks_ += group->size();
+    groups_.push_back(std::move(group));
+    group_tags_.push_back(nullptr);
+  }
+
+  int num_blocks() const { return int(blocks_.size()); }
+  const Block& block(int id) const { return blocks_[id]; }
+  Block& block(int id) { return blocks_[id]; }
+  int num_groups() const { return int(groups_.size()); }
+  ResidualGroupBase<Scalar>& group(int g) { return *groups_[g]; }
+  const ResidualGroupBase<Scalar>& group(int g) const { return *groups_[g]; }
+  int num_residual_blocks() const { return num_residual_blocks_; }
+
+ private:
+  // One group per residual type; the type's tag is the address of a function-local static (no RTTI).
+  template <typename R>
+  static const void* type_tag() {
+    static const char tag = 0;
+    return &tag;
+  }
+  template <typename R>
+  ResidualGroup<R>& group() {
+    const void* tag = type_tag<R>();
+    for (std::size_t g = 0; g < group_tags_.size(); ++g) {
+      if (group_tags_[g] == tag) return static_cast<ResidualGroup<R>&>(*groups_[g]);
+    }
+    groups_.push_back(std::make_unique<ResidualGroup<R>>());
+    group_tags_.push_back(tag);
+    return static_cast<ResidualGroup<R>&>(*groups_.back());
+  }
+
+  std::vector<Block> blocks_;
+  std::unordered_map<Scalar*, int> index_;
+  std::vector<std::unique_ptr<ResidualGroupBase<Scalar>>> groups_;
+  std::vector<const void*> group_tags_;
+  int num_residual_blocks_ = 0;
+};
+
+}  // namespace dynavig::solver

@@ -1,0 +1,666 @@
+#pragma once
+// Levenberg-Marquardt / Gauss-Newton with the Schur complement on 3-D points (DESIGN §5).
+//
+// Each iteration linearises every residual (whitened, robust-corrected), forms per point
+// V = sum J_p^T J_p, g_p, and the couplings W_ip = sum J_i^T J_p, eliminates the points,
+//   S = H_pp + lambda D - sum_p W_p (V_p + lambda D_p)^-1 W_p^T,   b = g - sum_p W_p (V_p + lambda D_p)^-1 g_p,
+// solves S dx = -b on a dense or sparse Cholesky back end, and back-substitutes
+//   dx_p = -(V_p + lambda D_p)^-1 (g_p + W_p^T dx).
+// Damping follows Ceres' Levenberg-Marquardt strategy (Madsen, Nielsen, Tingleff, "Methods for non-linear
+// least squares problems", 2004, §3.2): D = diag(J^T J) clamped to [1e-6, 1e32], lambda = 1 / radius,
+// gain ratio rho = actual / predicted decrease; on success radius /= max(1/3, 1 - (2 rho - 1)^3), on failure
+// radius /= nu, nu *= 2. Every stage is parallel over points or over rows of S, each output owned by one
+// task, so the result is bit-identical for any thread count.
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "dynavig/solver/cholmod_backend.hpp"
+#include "dynavig/solver/linear_solvers.hpp"
+#include "dynavig/solver/parallel.hpp"
+#include "dynavig/solver/problem.hpp"
+
+namespace dynavig::solver {
+
+enum class Algorithm { kLevenbergMarquardt, kGaussNewton };
+
+enum class Termination {
+  kFunctionTolerance,   // converged: relative cost decrease below function_tolerance
+  kGradientTolerance,   // converged: max |gradient| below gradient_tolerance
+  kParameterTolerance,  // converged: step below parameter_tolerance (|x| + parameter_tolerance)
+  kMaxIterations,       // stopped: iteration limit
+  kNoProgress,          // stopped: LM could not find a decreasing step (radius collapsed, or invalid steps)
+  kInvalidInitialValues,  // failed: a residual or Jacobian is not finite, or a residual failed, at the start
+  kLinearSolverFailure,   // failed: Gauss-Newton met a rank-deficient or non-positive-definite system
+  kInvalidProblem,        // failed: a residual touches two eliminated blocks
+};
+
+inline const char* to_string(Termination t) {
+  switch (t) {
+    case Termination::kFunctionTolerance: return "function tolerance reached";
+    case Termination::kGradientTolerance: return "gradient tolerance reached";
+    case Termination::kParameterTolerance: return "parameter tolerance reached";
+    case Termination::kMaxIterations: return "maximum number of iterations reached";
+    case Termination::kNoProgress: return "no decreasing step found (rank-deficient or non-finite system)";
+    case Termination::kInvalidInitialValues: return "residual or Jacobian not finite at the initial values";
+    case Termination::kLinearSolverFailure: return "linear system not positive definite (rank deficiency?)";
+    case Termination::kInvalidProblem: return "a residual touches two eliminated blocks";
+  }
+  return "?";
+}
+
+inline bool converged(Termination t) {
+  return t == Termination::kFunctionTolerance || t == Termination::kGradientTolerance ||
+         t == Termination::kParameterTolerance;
+}
+
+struct SolverOptions {
+  Algorithm algorithm = Algorithm::kLevenbergMarquardt;
+  LinearSolverType linear_solver = LinearSolverType::kAuto;
+  int dense_max_size = 800;  // kAuto: dense up to this reduced size, sparse above
+  int max_iterations = 50;   // linear solves, successful or not (as Ceres' max_num_iterations)
+  double function_tolerance = 1e-6;
+  double gradient_tolerance = 1e-10;
+  double parameter_tolerance = 1e-8;
+  double initial_trust_region_radius = 1e4;
+  double max_trust_region_radius = 1e16;
+  double min_trust_region_radius = 1e-32;
+  double min_relative_decrease = 1e-3;
+  double min_lm_diagonal = 1e-6;
+  double max_lm_diagonal = 1e32;
+  int max_consecutive_invalid_steps = 5;
+  int num_threads = 1;
+};
+
+struct SolverSummary {
+  Termination termination = Termination::kMaxIterations;
+  LinearSolverType linear_solver = LinearSolverType::kDense;
+  int iterations = 0;
+  int successful_steps = 0;
+  int reduced_size = 0;
+  int num_points = 0;
+  int num_residual_blocks = 0;
+  double initial_cost = 0;
+  double final_cost = 0;
+  // Seconds per stage.
+  double time_linearize = 0;   // residuals and Jacobians, H_pp, V, W
+  double time_schur = 0;       // point elimination and the reduced system
+  double time_factorize = 0;   // reduced-system Cholesky and solve
+  double time_backsubstitute = 0;
+  double time_evaluate = 0;    // trial costs and model decrease
+  double time_total = 0;
+  const char* message() const { return to_string(termination); }
+  bool converged() const { return solver::converged(termination); }
+};
+
+template <typename Scalar>
+class Solver {
+ public:
+  using MatrixX = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  using VectorX = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+  using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+
+  // Minimises the problem in place (blocks' memory holds the solution).
+  SolverSummary solve(Problem<Scalar>& problem, const SolverOptions& options) {
+    using Clock = std::chrono::steady_clock;
+    const auto t_start = Clock::now();
+    SolverSummary summary;
+    summary.num_residual_blocks = problem.num_residual_blocks();
+    if (!build_structure(problem, options, summary)) {
+      summary.termination = Termination::kInvalidProblem;
+      return summary;
+    }
+    problem_ = &problem;
+    options_ = options;
+
+    auto seconds_since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+
+    auto t0 = Clock::now();
+    Scalar cost = evaluate(current_values_, active_, true);
+    summary.time_linearize += seconds_since(t0);
+    summary.initial_cost = summary.final_cost = double(cost);
+    if (!std::isfinite(double(cost))) {
+      summary.termination = Termination::kInvalidInitialValues;
+      summary.time_total = seconds_since(t_start);
+      return summary;
+    }
+
+    const bool lm = options.algorithm == Algorithm::kLevenbergMarquardt;
+    double radius = options.initial_trust_region_radius;
+    double nu = 2.0;
+    int invalid_steps = 0;
+    bool need_accumulate = true;
+    summary.termination = Termination::kMaxIterations;
+
+    while (summary.iterations < options.max_iterations) {
+      if (need_accumulate) {
+        t0 = Clock::now();
+        accumulate();
+        summary.time_linearize += seconds_since(t0);
+        need_accumulate = false;
+        if (max_gradient() <= options.gradient_tolerance) {
+          summary.termination = Termination::kGradientTolerance;
+          break;
+        }
+      }
+      ++summary.iterations;
+      const Scalar lambda = lm ? Scalar(1.0 / radius) : Scalar(0);
+
+      t0 = Clock::now();
+      const bool points_ok = eliminate_points(lambda);
+      summary.time_schur += seconds_since(t0);
+      t0 = Clock::now();
+      const bool solved = points_ok && linear_solver_->solve(S_, rhs_, dx_pose_);
+      summary.time_factorize += seconds_since(t0);
+      if (!solved) {
+        if (!lm) {
+          summary.termination = Termination::kLinearSolverFailure;
+          break;
+        }
+        if (++invalid_steps >= options.max_consecutive_invalid_steps) {
+          summary.termination = Termination::kNoProgress;
+          break;
+        }
+        radius /= nu;
+        nu *= 2.0;
+        continue;
+      }
+      t0 = Clock::now();
+      back_substitute();
+      summary.time_backsubstitute += seconds_since(t0);
+
+      if (step_norm() <= options.parameter_tolerance * (state_norm() + options.parameter_tolerance)) {
+        summary.termination = Termination::kParameterTolerance;
+        break;
+      }
+
+      t0 = Clock::now();
+      const Scalar predicted = model_decrease();
+      apply_step();
+      const Scalar trial_cost = evaluate(trial_values_, 1 - active_, true);
+      summary.time_evaluate += seconds_since(t0);
+
+      const bool finite = std::isfinite(double(trial_cost)) && std::isfinite(double(predicted));
+      const double actual = double(cost) - double(trial_cost);
+      const double ratio = finite && predicted > Scalar(0) ? actual / double(predicted) : -1.0;
+      // Gauss-Newton takes every step that does not increase the cost, and stops at the first that does.
+      const bool accept = lm ? (finite && ratio > options.min_relative_decrease) : (finite && actual >= 0.0);
+      if (!finite) ++invalid_steps;
+      if (accept) {
+        invalid_steps = 0;
+        ++summary.successful_steps;
+        commit_trial();
+        const double relative_decrease = actual / std::max(double(cost), std::numeric_limits<double>::min());
+        cost = trial_cost;
+        summary.final_cost = double(cost);
+        need_accumulate = true;
+        if (lm) {
+          radius = std::min(options.max_trust_region_radius,
+                            radius / std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * ratio - 1.0, 3)));
+          nu = 2.0;
+        }
+        if (std::abs(relative_decrease) <= options.function_tolerance) {
+          summary.termination = Termination::kFunctionTolerance;
+          break;
+        }
+      } else if (lm) {
+        if (invalid_steps >= options.max_consecutive_invalid_steps) {
+          summary.termination = Termination::kNoProgress;
+          break;
+        }
+        radius /= nu;
+        nu *= 2.0;
+        if (radius < options.min_trust_region_radius) {
+          summary.termination = Termination::kNoProgress;
+          break;
+        }
+      } else {
+        summary.termination = Termination::kNoProgress;
+        break;
+      }
+    }
+    summary.time_total = seconds_since(t_start);
+    return summary;
+  }
+
+  // Linearises at the current values and returns the reduced system with the points eliminated:
+  // S = H_pp - W V^-1 W^T (full symmetric) and b = g - W V^-1 g_p, the gradient of the cost in the
+  // reduced coordinates (ordered by layout().pose_offset). False if a residual fails or a point's V is
+  // singular. S is the information (inverse covariance) of the free non-eliminated blocks.
+  bool reduced_system(Problem<Scalar>& problem, const SolverOptions& options, MatrixX* S, VectorX* b) {
+    if (!linearize_at_current(problem, options) || !eliminate_points(Scalar(0))) return false;
+    *S = S_.template selfadjointView<Eigen::Lower>();
+    *b = -rhs_;
+    return true;
+  }
+
+  // One step at the current values, without applying it: solves the damped system with damping lambda
+  // (0: Gauss-Newton) and returns dx for the free blocks (reduced order) and the points (3 per point).
+  bool step(Problem<Scalar>& problem, const SolverOptions& options, Scalar lambda, VectorX* dx_pose,
+            VectorX* dx_points) {
+    if (!linearize_at_current(problem, options) || !eliminate_points(lambda)) return false;
+    if (!linear_solver_->solve(S_, rhs_, dx_pose_)) return false;
+    back_substitute();
+    *dx_pose = dx_pose_;
+    *dx_points = Eigen::Map<const VectorX>(dx_points_.data(), Eigen::Index(dx_points_.size()));
+    return true;
+  }
+
+  // The layout of the last solve / linearisation: where each block sits in the reduced system.
+  const SystemLayout& layout() const { return layout_; }
+
+ private:
+  struct ResidualRef {
+    int group;
+    int index;
+    int slot;  // block position within the residual
+  };
+  struct PointLink {
+    int point;
+    int position;  // index of this pose in the point's pose list
+  };
+
+  static constexpr int kChunk = 64;
+
+  bool linearize_at_current(Problem<Scalar>& problem, const SolverOptions& options) {
+    SolverSummary unused;
+    if (!build_structure(problem, options, unused)) return false;
+    problem_ = &problem;
+    options_ = options;
+    if (!std::isfinite(double(evaluate(current_values_, active_, true)))) return false;
+    accumulate();
+    return true;
+  }
+
+  bool build_structure(Problem<Scalar>& problem, const SolverOptions& options, SolverSummary& summary) {
+    const int nb = problem.num_blocks();
+    layout_.pose_offset.assign(nb, -1);
+    layout_.point_index.assign(nb, -1);
+    pose_blocks_.clear();
+    // Blocks no residual touches carry no information: they stay out of the system, as if constant.
+    std::vector<char> touched(nb, 0);
+    for (int g = 0; g < problem.num_groups(); ++g) {
+      const auto& group = problem.group(g);
+      for (int l = 0; l < group.size(); ++l) {
+        for (int k = 0; k < group.num_blocks(); ++k) touched[group.block_ids(l)[k]] = 1;
+      }
+    }
+    int offset = 0, points = 0, ambient_total = 0;
+    ambient_offset_.assign(nb, 0);
+    for (int b = 0; b < nb; ++b) {
+      const auto& block = problem.block(b);
+      ambient_offset_[b] = ambient_total;
+      ambient_total += block.ambient;
+      if (block.constant || !touched[b]) continue;
+      if (block.eliminated) {
+        layout_.point_index[b] = points++;
+      } else {
+        layout_.pose_offset[b] = offset;
+        offset += block.tangent;
+        pose_blocks_.push_back(b);
+      }
+    }
+    layout_.reduced_size = offset;
+    num_points_ = points;
+    summary.reduced_size = offset;
+    summary.num_points = points;
+
+    point_residuals_.assign(points, {});
+    point_poses_.assign(points, {});
+    pose_residuals_.assign(nb, {});
+    pose_points_.assign(nb, {});
+    for (int g = 0; g < problem.num_groups(); ++g) {
+      auto& group = problem.group(g);
+      group.allocate(2);
+      for (int l = 0; l < group.size(); ++l) {
+        const int* ids = group.block_ids(l);
+        int point_slot = -1;
+        for (int k = 0; k < group.num_blocks(); ++k) {
+          if (layout_.point_index[ids[k]] >= 0) {
+            if (point_slot >= 0) return false;
+            point_slot = k;
+          }
+          if (layout_.pose_offset[ids[k]] >= 0) pose_residuals_[ids[k]].push_back({g, l, k});
+        }
+        if (point_slot < 0) continue;
+        const int p = layout_.point_index[ids[point_slot]];
+        point_residuals_[p].push_back({g, l, point_slot});
+        for (int k = 0; k < group.num_blocks(); ++k) {
+          if (layout_.pose_offset[ids[k]] >= 0) point_poses_[p].push_back(ids[k]);
+        }
+      }
+    }
+    // Each point's poses, sorted by offset and unique, with the W slots of its residuals.
+    w_begin_.assign(points + 1, 0);
+    int w_total = 0;
+    for (int p = 0; p < points; ++p) {
+      auto& poses = point_poses_[p];
+      std::sort(poses.begin(), poses.end(),
+                [&](int a, int b) { return layout_.pose_offset[a] < layout_.pose_offset[b]; });
+      poses.erase(std::unique(poses.begin(), poses.end()), poses.end());
+      w_begin_[p] = w_total;
+      for (std::size_t a = 0; a < poses.size(); ++a) {
+        pose_points_[poses[a]].push_back({p, int(a)});
+        w_total += 3 * problem.block(poses[a]).tangent;
+      }
+      for (const ResidualRef& ref : point_residuals_[p]) {
+        auto& group = problem.group(ref.group);
+        const int* ids = group.block_ids(ref.index);
+        int* slots = group.w_slots(ref.index);
+        for (int k = 0; k < group.num_blocks(); ++k) {
+          if (layout_.pose_offset[ids[k]] < 0) continue;
+          int slot = w_begin_[p];
+          for (int b : poses) {
+            if (b == ids[k]) break;
+            slot += 3 * problem.block(b).tangent;
+          }
+          slots[k] = slot;
+        }
+      }
+    }
+    w_begin_[points] = w_total;
+
+    const int n = offset;
+    H_.setZero(n, n);
+    S_.setZero(n, n);
+    g_pose_.setZero(n);
+    rhs_.setZero(n);
+    dx_pose_.setZero(n);
+    diag_pose_.setZero(n);
+    V_.assign(std::size_t(points) * 9, Scalar(0));
+    Vinv_.assign(std::size_t(points) * 9, Scalar(0));
+    g_points_.assign(std::size_t(points) * 3, Scalar(0));
+    dx_points_.assign(std::size_t(points) * 3, Scalar(0));
+    W_.assign(std::size_t(w_total), Scalar(0));
+    Y_.assign(std::size_t(w_total), Scalar(0));
+
+    // Values: the caller's memory, and a trial copy.
+    current_values_.resize(nb);
+    trial_values_.resize(nb);
+    trial_storage_.assign(std::size_t(ambient_total), Scalar(0));
+    for (int b = 0; b < nb; ++b) {
+      current_values_[b] = problem.block(b).values;
+      const bool free = layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0;
+      trial_values_[b] = free ? trial_storage_.data() + ambient_offset_[b] : problem.block(b).values;
+    }
+    active_ = 0;
+
+    summary.linear_solver = choose_linear_solver(options, n);
+    make_linear_solver(problem, summary.linear_solver);
+    return true;
+  }
+
+  static LinearSolverType choose_linear_solver(const SolverOptions& options, int n) {
+    LinearSolverType type = options.linear_solver;
+    if (type == LinearSolverType::kAuto) {
+#ifdef DYNAVIG_HAVE_CHOLMOD
+      type = n <= options.dense_max_size ? LinearSolverType::kDense : LinearSolverType::kCholmod;
+#else
+      type = n <= options.dense_max_size ? LinearSolverType::kDense : LinearSolverType::kSimplicial;
+#endif
+    }
+#ifndef DYNAVIG_HAVE_CHOLMOD
+    if (type == LinearSolverType::kCholmod) type = LinearSolverType::kSimplicial;
+#endif
+    return type;
+  }
+
+  void make_linear_solver(const Problem<Scalar>& problem, LinearSolverType type) {
+    const int n = layout_.reduced_size;
+    if (type == LinearSolverType::kDense) {
+      linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
+      return;
+    }
+    // Block pattern of S: pairs coupled by a residual or by a shared point.
+    const int num_pose = int(pose_blocks_.size());
+    std::vector<int> block_rank(problem.num_blocks(), -1), offsets(num_pose), sizes(num_pose);
+    for (int r = 0; r < num_pose; ++r) {
+      block_rank[pose_blocks_[r]] = r;
+      offsets[r] = layout_.pose_offset[pose_blocks_[r]];
+      sizes[r] = problem.block(pose_blocks_[r]).tangent;
+    }
+    std::vector<std::vector<int>> lower(num_pose);
+    auto couple = [&](int a, int b) {
+      const int ra = block_rank[a], rb = block_rank[b];
+      if (offsets[ra] >= offsets[rb]) lower[rb].push_back(ra);
+      else lower[ra].push_back(rb);
+    };
+    for (int g = 0; g < problem.num_groups(); ++g) {
+      const auto& group = problem.group(g);
+      for (int l = 0; l < group.size(); ++l) {
+        const int* ids = group.block_ids(l);
+        for (int a = 0; a < group.num_blocks(); ++a) {
+          for (int b = 0; b <= a; ++b) {
+            if (layout_.pose_offset[ids[a]] >= 0 && layout_.pose_offset[ids[b]] >= 0) couple(ids[a], ids[b]);
+          }
+        }
+      }
+    }
+    for (const auto& poses : point_poses_) {
+      for (std::size_t a = 0; a < poses.size(); ++a) {
+        for (std::size_t b = 0; b <= a; ++b) couple(poses[a], poses[b]);
+      }
+    }
+    for (auto& rows : lower) {
+      std::sort(rows.begin(), rows.end(), [&](int a, int b) { return offsets[a] < offsets[b]; });
+      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+    }
+    const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
+#ifdef DYNAVIG_HAVE_CHOLMOD
+    if (type == LinearSolverType::kCholmod) {
+      linear_solver_ = std::make_unique<CholmodSolver<Scalar>>(pattern);
+      return;
+    }
+#endif
+    linear_solver_ = std::make_unique<SimplicialSolver<Scalar>>(pattern);
+  }
+
+  // Cost at `values`, filling buffer `buffer` with residuals (and Jacobians).
+  Scalar evaluate(const std::vector<Scalar*>& values, int buffer, bool jacobians) {
+    Scalar total(0);
+    for (int g = 0; g < problem_->num_groups(); ++g) {
+      auto& group = problem_->group(g);
+      total += parallel_sum<Scalar>(
+          options_.num_threads, group.size(), kChunk,
+          [&](int begin, int end) { return group.evaluate(begin, end, values.data(), layout_, buffer, jacobians); },
+          partials_);
+    }
+    return total;
+  }
+
+  // H_pp, g (pose rows) and V, g_p, W (points) from the active buffer; parallel, each output owned once.
+  void accumulate() {
+    const int n = layout_.reduced_size;
+    parallel_for_chunks(options_.num_threads, int(pose_blocks_.size()), 1, [&](int begin, int end) {
+      for (int r = begin; r < end; ++r) {
+        const int b = pose_blocks_[r];
+        const int off = layout_.pose_offset[b];
+        const int size = problem_->block(b).tangent;
+        H_.block(off, 0, size, off + size).setZero();
+        g_pose_.segment(off, size).setZero();
+        for (const ResidualRef& ref : pose_residuals_[b]) {
+          problem_->group(ref.group).add_pose_row(ref.index, ref.slot, layout_, active_, H_.data(), n, g_pose_.data());
+        }
+      }
+    });
+    parallel_for_chunks(options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
+      for (int p = begin; p < end; ++p) {
+        Scalar* V = V_.data() + 9 * std::size_t(p);
+        Scalar* gp = g_points_.data() + 3 * std::size_t(p);
+        std::fill(V, V + 9, Scalar(0));
+        std::fill(gp, gp + 3, Scalar(0));
+        std::fill(W_.begin() + w_begin_[p], W_.begin() + w_begin_[p + 1], Scalar(0));
+        for (const ResidualRef& ref : point_residuals_[p]) {
+          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, active_, V, gp, W_.data());
+        }
+      }
+    });
+    for (int i = 0; i < n; ++i) diag_pose_(i) = clamp_diagonal(H_(i, i));
+  }
+
+  Scalar clamp_diagonal(Scalar d) const {
+    return std::min(Scalar(options_.max_lm_diagonal), std::max(Scalar(options_.min_lm_diagonal), d));
+  }
+
+  Scalar max_gradient() const {
+    Scalar m = n_pose() > 0 ? g_pose_.cwiseAbs().maxCoeff() : Scalar(0);
+    for (Scalar v : g_points_) m = std::max(m, Scalar(std::abs(v)));
+    return m;
+  }
+  int n_pose() const { return layout_.reduced_size; }
+
+  // Points out: (V + lambda D)^-1 and Y = W (V + lambda D)^-1; then S and rhs by rows of pose blocks.
+  bool eliminate_points(Scalar lambda) {
+    bool ok = true;
+    std::vector<char> point_ok(std::size_t(std::max(1, (num_points_ + kChunk - 1) / kChunk)), 1);
+    parallel_for_chunks(options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
+      for (int p = begin; p < end; ++p) {
+        Matrix3 V = Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p));
+        for (int i = 0; i < 3; ++i) V(i, i) += lambda * clamp_diagonal(V(i, i));
+        Eigen::LLT<Matrix3> llt(V);
+        Eigen::Map<Matrix3> Vinv(Vinv_.data() + 9 * std::size_t(p));
+        if (llt.info() != Eigen::Success) {
+          point_ok[begin / kChunk] = 0;
+          Vinv.setZero();
+          continue;
+        }
+        Vinv = llt.solve(Matrix3::Identity());
+        const auto& poses = point_poses_[p];
+        int slot = w_begin_[p];
+        for (int b : poses) {
+          const int t = problem_->block(b).tangent;
+          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> W(W_.data() + slot, t, 3);
+          Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Y(Y_.data() + slot, t, 3);
+          Y.noalias() = W * Vinv;
+          slot += 3 * t;
+        }
+      }
+    });
+    for (char c : point_ok) ok = ok && c;
+    if (!ok) return false;
+
+    parallel_for_chunks(options_.num_threads, int(pose_blocks_.size()), 1, [&](int begin, int end) {
+      for (int r = begin; r < end; ++r) {
+        const int b = pose_blocks_[r];
+        const int off = layout_.pose_offset[b];
+        const int t = problem_->block(b).tangent;
+        S_.block(off, 0, t, off + t) = H_.block(off, 0, t, off + t);
+        for (int i = 0; i < t; ++i) S_(off + i, off + i) += lambda * diag_pose_(off + i);
+        rhs_.segment(off, t) = -g_pose_.segment(off, t);
+        for (const PointLink& link : pose_points_[b]) {
+          const auto& poses = point_poses_[link.point];
+          int slot_a = w_begin_[link.point];
+          for (int a = 0; a < link.position; ++a) slot_a += 3 * problem_->block(poses[a]).tangent;
+          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Ya(Y_.data() + slot_a, t, 3);
+          rhs_.segment(off, t).noalias() += Ya * Eigen::Map<const Vector3>(g_points_.data() + 3 * link.point);
+          int slot_b = w_begin_[link.point];
+          for (int c = 0; c <= link.position; ++c) {
+            const int bc = poses[c];
+            const int tc = problem_->block(bc).tangent;
+            Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Wc(W_.data() + slot_b, tc, 3);
+            S_.block(off, layout_.pose_offset[bc], t, tc).noalias() -= Ya * Wc.transpose();
+            slot_b += 3 * tc;
+          }
+        }
+      }
+    });
+    return true;
+  }
+
+  void back_substitute() {
+    parallel_for_chunks(options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
+      for (int p = begin; p < end; ++p) {
+        Vector3 rhs = Eigen::Map<const Vector3>(g_points_.data() + 3 * std::size_t(p));
+        int slot = w_begin_[p];
+        for (int b : point_poses_[p]) {
+          const int t = problem_->block(b).tangent;
+          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> W(W_.data() + slot, t, 3);
+          rhs.noalias() += W.transpose() * dx_pose_.segment(layout_.pose_offset[b], t);
+          slot += 3 * t;
+        }
+        Eigen::Map<Vector3>(dx_points_.data() + 3 * std::size_t(p)) =
+            -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * rhs;
+      }
+    });
+  }
+
+  double step_norm() const {
+    double s = n_pose() > 0 ? double(dx_pose_.squaredNorm()) : 0.0;
+    for (Scalar v : dx_points_) s += double(v) * double(v);
+    return std::sqrt(s);
+  }
+  double state_norm() const {
+    double s = 0;
+    for (int b = 0; b < problem_->num_blocks(); ++b) {
+      const auto& block = problem_->block(b);
+      if (!in_system(b)) continue;
+      for (int i = 0; i < block.ambient; ++i) s += double(block.values[i]) * double(block.values[i]);
+    }
+    return std::sqrt(s);
+  }
+
+  Scalar model_decrease() {
+    Scalar total(0);
+    for (int g = 0; g < problem_->num_groups(); ++g) {
+      const auto& group = problem_->group(g);
+      total += parallel_sum<Scalar>(
+          options_.num_threads, group.size(), kChunk,
+          [&](int begin, int end) {
+            return group.model_decrease(begin, end, layout_, active_, dx_pose_.data(), dx_points_.data());
+          },
+          partials_);
+    }
+    return total;
+  }
+
+  bool in_system(int b) const { return layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0; }
+
+  void apply_step() {
+    for (int b = 0; b < problem_->num_blocks(); ++b) {
+      const auto& block = problem_->block(b);
+      if (!in_system(b)) continue;
+      const Scalar* delta = layout_.pose_offset[b] >= 0 ? dx_pose_.data() + layout_.pose_offset[b]
+                                                          : dx_points_.data() + 3 * layout_.point_index[b];
+      block.plus(block.values, delta, trial_values_[b]);
+    }
+  }
+
+  void commit_trial() {
+    for (int b = 0; b < problem_->num_blocks(); ++b) {
+      const auto& block = problem_->block(b);
+      if (!in_system(b)) continue;
+      std::copy(trial_values_[b], trial_values_[b] + block.ambient, block.values);
+    }
+    active_ = 1 - active_;
+  }
+
+  Problem<Scalar>* problem_ = nullptr;
+  SolverOptions options_;
+  SystemLayout layout_;
+  std::vector<int> pose_blocks_;
+  std::vector<int> ambient_offset_;
+  int num_points_ = 0;
+  std::vector<std::vector<ResidualRef>> point_residuals_;
+  std::vector<std::vector<int>> point_poses_;
+  std::vector<std::vector<ResidualRef>> pose_residuals_;
+  std::vector<std::vector<PointLink>> pose_points_;
+  std::vector<int> w_begin_;
+
+  MatrixX H_, S_;
+  VectorX g_pose_, rhs_, dx_pose_, diag_pose_;
+  std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_, Y_;
+  std::vector<Scalar*> current_values_, trial_values_;
+  std::vector<Scalar> trial_storage_;
+  std::vector<Scalar> partials_;
+  int active_ = 0;
+  std::unique_ptr<ReducedSystemSolver<Scalar>> linear_solver_;
+};
+
+}  // namespace dynavig::solver

@@ -1,0 +1,302 @@
+// The solver against problems with known answers: synthetic bundle adjustment (statistical bounds from
+// the chi-square distribution), the Schur step against the full normal equations, the three linear
+// back ends against each other, robust losses with gross outliers, determinism across thread counts,
+// and every failure path.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "dynavig/solver/solver.hpp"
+#include "solver/ba_fixture.hpp"
+
+using namespace dynavig;
+using namespace dynavig::test;
+using solver::LinearSolverType;
+using solver::Termination;
+using MatrixX = Eigen::MatrixXd;
+using VectorX = Eigen::VectorXd;
+
+namespace {
+
+// Stacked tangent error est (-) truth of the free cameras, in the solver's reduced order.
+VectorX camera_error(const BAState& est, const BAState& truth, const solver::Problem<double>& problem,
+                     const solver::SystemLayout& layout) {
+  VectorX e(layout.reduced_size);
+  for (std::size_t c = 0; c < est.cameras.size(); ++c) {
+    const int off = layout.pose_offset[problem.block_id(est.cameras[c].data())];
+    if (off < 0) continue;
+    solver::PoseManifold::minus(est.cameras[c].data(), truth.cameras[c].data(), e.data() + off);
+  }
+  return e;
+}
+
+// Chi-square(k) is within k +- z sqrt(2k) with overwhelming probability for z = 5 (k >= 100: the
+// distribution is near normal; P(|Z| > 5) < 6e-7).
+bool within_chi2(double value, double dof, double z = 5.0) { return std::abs(value - dof) <= z * std::sqrt(2.0 * dof); }
+
+// The full (non-reduced) damped normal equations, built from the stored Jacobians.
+VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver::SystemLayout& layout, double lambda,
+                                  const solver::SolverOptions& options) {
+  const int n = layout.reduced_size;
+  int num_points = 0;
+  for (int b = 0; b < problem.num_blocks(); ++b) num_points += layout.point_index[b] >= 0 ? 1 : 0;
+  const int dim = n + 3 * num_points;
+  auto column = [&](int b) { return layout.pose_offset[b] >= 0 ? layout.pose_offset[b] : n + 3 * layout.point_index[b]; };
+  int rows = 0;
+  for (int g = 0; g < problem.num_groups(); ++g) rows += problem.group(g).size() * problem.group(g).num_residuals();
+  MatrixX J = MatrixX::Zero(rows, dim);
+  VectorX r(rows);
+  int row = 0;
+  for (int g = 0; g < problem.num_groups(); ++g) {
+    const auto& group = problem.group(g);
+    const int m = group.num_residuals();
+    for (int l = 0; l < group.size(); ++l, row += m) {
+      r.segment(row, m) = Eigen::Map<const VectorX>(group.residual(l, 0), m);
+      for (int k = 0; k < group.num_blocks(); ++k) {
+        const int b = group.block_ids(l)[k];
+        if (layout.pose_offset[b] < 0 && layout.point_index[b] < 0) continue;
+        const int t = group.tangent_size(k);
+        J.block(row, column(b), m, t) =
+            Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(group.jacobian(l, k, 0), m, t);
+      }
+    }
+  }
+  MatrixX H = J.transpose() * J;
+  for (int i = 0; i < dim; ++i) H(i, i) += lambda * std::clamp(H(i, i), options.min_lm_diagonal, options.max_lm_diagonal);
+  return H.ldlt().solve(-J.transpose() * r);
+}
+
+}  // namespace
+
+TEST_CASE("bundle adjustment converges to the optimum the noise allows") {
+  const BAScene scene = make_ba_scene(20, 300, 1.0, 1);
+  const BAState truth = state_from(scene.cameras_true, scene.points_true);
+  BAState state = perturbed_state(scene, 0.02, 0.2, 0.2, 2);
+  solver::Problem<double> problem;
+  build_ba_problem(scene, state, problem);
+  solver::Solver<double> s;
+  const auto summary = s.solve(problem, solver::SolverOptions());
+  REQUIRE(summary.converged());
+  const double m = 2.0 * double(scene.observations.size());
+  const double n = double(summary.reduced_size + 3 * summary.num_points);
+  MESSAGE("BA 20 cameras / 300 points: ", std::string(summary.message()), ", ", summary.iterations, " iterations, cost ",
+          summary.initial_cost, " -> ", summary.final_cost, ", expected 0.5 chi2(", m - n, ")");
+  // At the optimum 2 * cost ~ chi2(m - n) (linearised model, unit-sigma noise).
+  CHECK(within_chi2(2.0 * summary.final_cost, m - n));
+  // The truth is a feasible point: the optimum beside it cannot cost more.
+  solver::Problem<double> truth_problem;
+  BAState truth_copy = truth;
+  build_ba_problem(scene, truth_copy, truth_problem);
+  solver::SolverOptions zero_iterations;
+  zero_iterations.max_iterations = 0;
+  CHECK(summary.final_cost <= solver::Solver<double>().solve(truth_problem, zero_iterations).initial_cost);
+  // The camera error is consistent with the estimator's own covariance: NEES e^T S e ~ chi2(dim).
+  MatrixX S;
+  VectorX b;
+  REQUIRE(s.reduced_system(problem, solver::SolverOptions(), &S, &b));
+  const VectorX e = camera_error(state, truth, problem, s.layout());
+  const double nees = e.dot(S * e);
+  MESSAGE("camera NEES ", nees, " for ", e.size(), " dof");
+  CHECK(within_chi2(nees, double(e.size())));
+}
+
+TEST_CASE("the Schur-complement step equals the step of the full normal equations") {
+  const BAScene scene = make_ba_scene(6, 40, 1.0, 3);
+  BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 4);
+  solver::Problem<double> problem;
+  build_ba_problem(scene, state, problem);
+  for (double lambda : {0.0, 1e-3, 1.0}) {
+    solver::Solver<double> s;
+    VectorX dx_pose, dx_points;
+    REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
+    VectorX schur(dx_pose.size() + dx_points.size());
+    schur << dx_pose, dx_points;
+    const VectorX full = full_normal_equation_step(problem, s.layout(), lambda, solver::SolverOptions());
+    CAPTURE(lambda);
+    CHECK((schur - full).norm() <= 1e-9 * full.norm());
+  }
+}
+
+TEST_CASE("dense, CHOLMOD and simplicial back ends give the same step") {
+  const BAScene scene = make_ba_scene(12, 120, 1.0, 5);
+  BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 6);
+  solver::Problem<double> problem;
+  build_ba_problem(scene, state, problem);
+  VectorX reference;
+  for (auto type : {LinearSolverType::kDense, LinearSolverType::kCholmod, LinearSolverType::kSimplicial}) {
+    solver::SolverOptions options;
+    options.linear_solver = type;
+    solver::Solver<double> s;
+    VectorX dx_pose, dx_points;
+    REQUIRE(s.step(problem, options, 1e-4, &dx_pose, &dx_points));
+    if (reference.size() == 0) {
+      reference = dx_pose;
+      continue;
+    }
+    CAPTURE(solver::to_string(type));
+    CHECK((dx_pose - reference).norm() <= 1e-9 * reference.norm());
+  }
+#ifndef DYNAVIG_HAVE_CHOLMOD
+  WARN_MESSAGE(false, "built without CHOLMOD: kCholmod fell back to the simplicial back end");
+#endif
+}
+
+TEST_CASE("solutions are bit-identical for any thread count") {
+  const BAScene scene = make_ba_scene(15, 400, 1.0, 7);
+  std::vector<BAState> results;
+  for (int threads : {1, 2, 3}) {
+    BAState state = perturbed_state(scene, 0.02, 0.2, 0.2, 8);
+    solver::Problem<double> problem;
+    build_ba_problem(scene, state, problem);
+    solver::SolverOptions options;
+    options.num_threads = threads;
+    options.max_iterations = 8;
+    solver::Solver<double>().solve(problem, options);
+    results.push_back(state);
+  }
+  for (std::size_t i = 1; i < results.size(); ++i) {
+    CHECK(std::memcmp(results[i].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
+    CHECK(std::memcmp(results[i].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
+  }
+}
+
+TEST_CASE("robust losses reject 20% gross outliers; least squares does not") {
+  BAScene scene = make_ba_scene(15, 200, 1.0, 9);
+  const BAState truth = state_from(scene.cameras_true, scene.points_true);
+  // The information of the outlier-free problem at the truth: the covariance a good estimator attains.
+  MatrixX S_clean;
+  {
+    BAState at_truth = truth;
+    solver::Problem<double> clean;
+    build_ba_problem(scene, at_truth, clean);
+    VectorX b;
+    solver::Solver<double> s;
+    REQUIRE(s.reduced_system(clean, solver::SolverOptions(), &S_clean, &b));
+  }
+  std::mt19937 rng(10);
+  std::uniform_real_distribution<double> anywhere(-400.0, 400.0);
+  std::vector<char> outlier(scene.observations.size(), 0);
+  for (std::size_t i = 0; i < scene.observations.size(); ++i) {
+    if (i % 5 == 0) {
+      scene.observations[i].pixel = Eigen::Vector2d(anywhere(rng), anywhere(rng));
+      outlier[i] = 1;
+    }
+  }
+  auto nees_after = [&](const solver::Loss<double>& loss) {
+    BAState state = perturbed_state(scene, 0.005, 0.05, 0.05, 11);
+    solver::Problem<double> problem;
+    build_ba_problem(scene, state, problem, 2, loss);
+    solver::Solver<double> s;
+    const auto summary = s.solve(problem, solver::SolverOptions());
+    const VectorX e = camera_error(state, truth, problem, s.layout());
+    return std::make_pair(summary, e.dot(S_clean * e));
+  };
+  const int dof = 13 * 6;
+  const auto [ls_summary, ls_nees] = nees_after(solver::Loss<double>::trivial());
+  const auto [huber_summary, huber_nees] = nees_after(solver::Loss<double>::huber(2.0));
+  const auto [cauchy_summary, cauchy_nees] = nees_after(solver::Loss<double>::cauchy(2.0));
+  MESSAGE("camera NEES against the clean information: least squares ", ls_nees, ", Huber ", huber_nees, ", Cauchy ",
+          cauchy_nees, " (dof ", dof, ")");
+  // Cauchy redescends: the outliers lose all influence and the estimate uses the 80% inliers, so its
+  // NEES against the clean (100%) information is chi2-like with mean dof / 0.8; bound it by 5 sigma.
+  const double inlier_dof = dof / 0.8;
+  CHECK(cauchy_nees <= inlier_dof + 5.0 * std::sqrt(2.0 * inlier_dof));
+  // Huber's influence stays bounded but not zero: each outlier pulls with norm delta towards a pixel
+  // spread over the image, which adds variance (gradient noise 0.8 + 0.2 delta^2 / 2 per dof against
+  // information 0.8: about 1.9 dof) and a bias towards the image centre. Require the camera errors
+  // within 3 sigma on average (NEES <= 9 dof); least squares is off by orders of magnitude.
+  CHECK(huber_summary.termination != Termination::kInvalidInitialValues);
+  CHECK(huber_nees <= 9.0 * dof);
+  CHECK(ls_nees >= 100.0 * dof);
+}
+
+// A residual that fails (NaN) wherever x > limit, to inject non-finite values mid-solve.
+struct FragileResidual : solver::SizedResidualOf<double, 1, solver::BlockSize<1, 1>> {
+  double target, limit;
+  bool evaluate(const double* const* blocks, double* residual, double* const* jacobians) const {
+    const double x = blocks[0][0];
+    residual[0] = x > limit ? std::nan("") : x - target;
+    if (jacobians && jacobians[0]) jacobians[0][0] = 1.0;
+    return true;
+  }
+};
+
+// A residual on two points at once: not allowed when both are eliminated.
+struct PointPairResidual : solver::SizedResidualOf<double, 3, solver::BlockSize<3, 3>, solver::BlockSize<3, 3>> {
+  bool evaluate(const double* const* blocks, double* residual, double* const* jacobians) const {
+    for (int i = 0; i < 3; ++i) residual[i] = blocks[0][i] - blocks[1][i];
+    if (jacobians) {
+      for (int k = 0; k < 2; ++k) {
+        if (!jacobians[k]) continue;
+        Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> J(jacobians[k]);
+        J = (k == 0 ? 1.0 : -1.0) * Eigen::Matrix3d::Identity();
+      }
+    }
+    return true;
+  }
+};
+
+TEST_CASE("failures give a status and leave finite states") {
+  SUBCASE("an unfixed gauge: Gauss-Newton reports a rank-deficient system, LM still converges") {
+    const BAScene scene = make_ba_scene(6, 50, 1.0, 12);
+    for (auto algorithm : {solver::Algorithm::kGaussNewton, solver::Algorithm::kLevenbergMarquardt}) {
+      BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 13, 0);
+      const BAState start = state;
+      solver::Problem<double> problem;
+      build_ba_problem(scene, state, problem, /*fixed_cameras=*/0);
+      solver::SolverOptions options;
+      options.algorithm = algorithm;
+      const auto summary = solver::Solver<double>().solve(problem, options);
+      for (const auto& c : state.cameras) CHECK(Eigen::Map<const Eigen::Matrix<double, 7, 1>>(c.data()).allFinite());
+      if (algorithm == solver::Algorithm::kGaussNewton) {
+        CHECK(summary.termination == Termination::kLinearSolverFailure);
+        CHECK(std::memcmp(state.cameras.data(), start.cameras.data(), start.cameras.size() * 7 * sizeof(double)) == 0);
+      } else {
+        CHECK(summary.final_cost < summary.initial_cost);
+        // dof: residuals less the unknowns less the 7-dim gauge they do not fix.
+        CHECK(within_chi2(2.0 * summary.final_cost, 2.0 * scene.observations.size() - (36 + 150 - 7)));
+      }
+    }
+  }
+  SUBCASE("non-finite residuals at the start") {
+    double x = 5.0;
+    solver::Problem<double> problem;
+    FragileResidual r;
+    r.target = 0.0;
+    r.limit = 1.0;
+    problem.add_residual(r, {problem.add_parameter_block<solver::Euclidean<1>>(&x)});
+    const auto summary = solver::Solver<double>().solve(problem, solver::SolverOptions());
+    CHECK(summary.termination == Termination::kInvalidInitialValues);
+    CHECK(x == 5.0);
+  }
+  SUBCASE("steps into a non-finite region are rejected") {
+    double x = 0.0;
+    solver::Problem<double> problem;
+    FragileResidual r;
+    r.target = 3.0;  // the minimum lies beyond the limit: LM must stop at the edge, finite
+    r.limit = 1.0;
+    problem.add_residual(r, {problem.add_parameter_block<solver::Euclidean<1>>(&x)});
+    const auto summary = solver::Solver<double>().solve(problem, solver::SolverOptions());
+    CHECK(std::isfinite(x));
+    CHECK(x <= 1.0);
+    CHECK(std::isfinite(summary.final_cost));
+    CHECK(summary.final_cost <= summary.initial_cost);
+  }
+  SUBCASE("a residual on two eliminated points is refused") {
+    std::array<double, 3> a{1, 2, 3}, b{0, 0, 0};
+    solver::Problem<double> problem;
+    const int ia = problem.add_parameter_block<solver::Euclidean<3>>(a.data());
+    const int ib = problem.add_parameter_block<solver::Euclidean<3>>(b.data());
+    problem.set_eliminated(ia);
+    problem.set_eliminated(ib);
+    problem.add_residual(PointPairResidual(), {ia, ib});
+    CHECK(solver::Solver<double>().solve(problem, solver::SolverOptions()).termination == Termination::kInvalidProblem);
+  }
+  SUBCASE("only tangent-3 blocks can be eliminated") {
+    std::array<double, 7> pose{0, 0, 0, 0, 0, 0, 1};
+    solver::Problem<double> problem;
+    CHECK_FALSE(problem.set_eliminated(problem.add_parameter_block<solver::PoseManifold>(pose.data())));
+  }
+}
