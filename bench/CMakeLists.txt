@@ -1,1 +1,25 @@
+# Google Benchmark binaries, one per subject (STYLE.md). Ceres (Debian libceres-dev) is a peer measured in
+# the same binaries, never a dependency of the library.
+find_package(benchmark REQUIRED)
+find_package(Ceres QUIET)
+if(NOT Ceres_FOUND)
+  message(STATUS "dynavig: Ceres not found; the benchmarks run without their Ceres peers")
+endif()
 
+# dynavig_add_benchmark(NAME SOURCES... [LIBS libs...]): an executable in bin/, with Ceres when found
+# (DYNAVIG_HAVE_CERES=1).
+function(dynavig_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/bench ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${name} PRIVATE dynavig::cholmod benchmark::benchmark dynavig_warnings ${ARG_LIBS})
+  target_compile_definitions(${name} PRIVATE DYNAVIG_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
+  if(Ceres_FOUND)
+    target_link_libraries(${name} PRIVATE Ceres::ceres)
+    target_compile_definitions(${name} PRIVATE DYNAVIG_HAVE_CERES=1)
+  endif()
+endfunction()
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_solver.cpp)
+  dynavig_add_benchmark(dynavig-bench-solver SOURCES bench_solver.cpp)
+endif()
