@@ -1,0 +1,77 @@
+#pragma once
+// Static feature factor (DESIGN §4): r = (pi((T_NB T_BC)^-1 P_N) - z) / sigma.
+//
+// Blocks: the body pose [p_NB, q_NB(x, y, z, w)] (ambient 7, tangent [dp, dphi], p + dp, R Exp(dphi):
+// solver::PoseManifold, the leading part of a navigation state) and the map point P_N (3). T_BC and the
+// intrinsics are fixed. With P_B = R_NB^T (P_N - p_NB) and P_C = R_BC^T (P_B - t_BC):
+//   d P_B / d dp = -R_NB^T,   d P_B / d dphi = [P_B]x   (R Exp(dphi))^T = (I - [dphi]x) R^T),
+//   d P_B / d P_N = R_NB^T,   d P_C / d P_B = R_BC^T,   d r / d P_C = (d pi / d P_C) / sigma.
+// The units are the intrinsics' (pixels, or the normalised plane with Pinhole::normalized_plane()).
+// A point at depth below min_depth has no valid projection: evaluate returns false (the solver then
+// rejects the step that led there).
+
+#include <array>
+
+#include "dynavig/camera/pinhole.hpp"
+#include "dynavig/lie/se3.hpp"
+
+namespace dynavig::camera {
+
+template <typename Scalar_>
+class ReprojectionFactor {
+ public:
+  using Scalar = Scalar_;
+  static constexpr int kNumResiduals = 2;
+  static constexpr std::array<int, 2> kAmbientSizes = {7, 3};
+  static constexpr std::array<int, 2> kTangentSizes = {6, 3};
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
+
+  ReprojectionFactor(const Pinhole<Scalar>& intrinsics, const SE3<Scalar>& T_BC, const Vector2& observed, Scalar sigma,
+                     Scalar min_depth = Scalar(1e-3))
+      : K_(intrinsics),
+        R_CB_(T_BC.so3().matrix().transpose()),
+        t_BC_(T_BC.translation()),
+        observed_(observed),
+        inv_sigma_(Scalar(1) / sigma),
+        min_depth_(min_depth) {}
+
+  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
+    const Eigen::Map<const Vector3> p_NB(blocks[0]);
+    const Eigen::Quaternion<Scalar> q_NB(blocks[0][6], blocks[0][3], blocks[0][4], blocks[0][5]);
+    const Eigen::Map<const Vector3> P_N(blocks[1]);
+    const Matrix3 R_BN = q_NB.toRotationMatrix().transpose();
+    const Vector3 P_B = R_BN * (P_N - p_NB);
+    const Vector3 P_C = R_CB_ * (P_B - t_BC_);
+    if (!(P_C.z() > min_depth_)) return false;
+    Eigen::Matrix<Scalar, 2, 3> J_pixel_PC;
+    const Vector2 pixel = K_.project(P_C, jacobians ? &J_pixel_PC : nullptr);
+    Eigen::Map<Vector2> r(residual);
+    r = (pixel - observed_) * inv_sigma_;
+    if (!jacobians) return true;
+    const Eigen::Matrix<Scalar, 2, 3> J_r_PB = inv_sigma_ * J_pixel_PC * R_CB_;
+    if (jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor>> J(jacobians[0]);
+      J.template leftCols<3>() = -J_r_PB * R_BN;
+      J.template rightCols<3>() = J_r_PB * SO3<Scalar>::hat(P_B);
+    }
+    if (jacobians[1]) {
+      Eigen::Map<Eigen::Matrix<Scalar, 2, 3, Eigen::RowMajor>> J(jacobians[1]);
+      J = J_r_PB * R_BN;
+    }
+    return true;
+  }
+
+  const Vector2& observed() const { return observed_; }
+
+ private:
+  Pinhole<Scalar> K_;
+  Matrix3 R_CB_;
+  Vector3 t_BC_;
+  Vector2 observed_;
+  Scalar inv_sigma_;
+  Scalar min_depth_;
+};
+
+}  // namespace dynavig::camera

@@ -1,0 +1,1 @@
+dynavig_add_test(test_reprojection SOURCES test_reprojection.cpp)
