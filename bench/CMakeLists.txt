@@ -20,6 +20,8 @@ function(dynavig_add_benchmark name)
   endif()
 endfunction()
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_solver.cpp)
-  dynavig_add_benchmark(dynavig-bench-solver SOURCES bench_solver.cpp)
+# dynavig-bench-solver: every bench/solver_*.cpp (window-shaped problems, the VIW window file), one binary.
+file(GLOB solver_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/solver_*.cpp)
+if(solver_bench_sources)
+  dynavig_add_benchmark(dynavig-bench-solver SOURCES ${solver_bench_sources} LIBS benchmark::benchmark_main)
 endif()
