@@ -1,1 +1,2 @@
 dynavig_add_test(test_reprojection SOURCES test_reprojection.cpp)
+dynavig_add_test(test_snavely SOURCES test_snavely.cpp)
