@@ -1,0 +1,1 @@
+dynavig_add_test(test_object_factors SOURCES test_object_factors.cpp)
