@@ -25,3 +25,4 @@ file(GLOB solver_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sol
 if(solver_bench_sources)
   dynavig_add_benchmark(dynavig-bench-solver SOURCES ${solver_bench_sources} LIBS benchmark::benchmark_main)
 endif()
+dynavig_add_benchmark(dynavig-bench-bal SOURCES bench_bal.cpp)
