@@ -1,0 +1,1 @@
+dynavig_add_test(test_viw_problem SOURCES test_viw_problem.cpp LIBS dynavig::cholmod)
