@@ -6,6 +6,7 @@
 // raw/SSSS/image_02/timestamps.txt, raw/SSSS/oxts/{data/*.txt, timestamps.txt}} and a description of
 // what was simulated in DIR/sim/SSSS.json. Same arguments, byte-identical files. See docs/sim.md.
 
+#include "dynavig/sim/replica.hpp"
 #include "dynavig/sim/sequence.hpp"
 
 #include <CLI/CLI.hpp>
@@ -68,6 +69,7 @@ int main(int argc, char** argv) {
   for (const auto& n : scenario_names()) scenarios += (scenarios.empty() ? "" : ", ") + n;
   double lat_deg = o.origin.lat * kRadToDeg, lon_deg = o.origin.lon * kRadToDeg;
   bool no_imu_noise = false, quiet = false;
+  std::string from_kitti;
   app.add_option("--out", o.out_dir, "output directory (KITTI tracking layout + raw/)")->required();
   app.add_option("--seq", o.seq, "sequence number, four digits")->capture_default_str();
   app.add_option("--scenario", o.scenario, "one of: " + scenarios)->capture_default_str();
@@ -87,6 +89,9 @@ int main(int argc, char** argv) {
   app.add_option("--origin-alt", o.origin.alt, "ellipsoidal height of the first frame, metres")->capture_default_str();
   app.add_option("--image-noise", o.image_noise, "std of additive image noise, grey levels")->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress bar");
+  app.add_option("--from-kitti", from_kitti,
+                 "KITTI replica: a KITTI tracking training folder (oxts/, calib/, label_02/, timestamps/) whose "
+                 "sequence --seq is rendered; its oxts, labels and calib are copied unchanged");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -97,6 +102,54 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (no_imu_noise) o.noise = ImuNoise::none();
+  if (!from_kitti.empty()) {
+    if (!app.count("--seq")) {
+      std::cerr << "dynavig-sim: --from-kitti needs --seq (the sequence to replicate)\n";
+      return 2;
+    }
+    if (app.count("--scenario") || app.count("--bad-imu")) {
+      std::cerr << "dynavig-sim: --scenario and --bad-imu do not apply to --from-kitti\n";
+      return 2;
+    }
+    ReplicaOptions r;
+    r.kitti_dir = from_kitti, r.out_dir = o.out_dir, r.seq = o.seq, r.frames = o.frames, r.seed = o.seed;
+    r.noise = o.noise, r.image_noise = o.image_noise;
+    std::string error;
+    if (!check_options(o, &error)) {
+      std::cerr << "dynavig-sim: " << error << "\n";
+      return 2;
+    }
+    ReplicaSummary rs;
+    if (!generate_replica(r, &rs, &error, quiet ? Progress() : Progress(progress_bar))) {
+      std::cerr << (quiet ? "" : "\n") << "dynavig-sim: " << error << "\n";
+      return 1;
+    }
+    if (rs.times_from_frame_index)
+      std::fprintf(stderr, "dynavig-sim: no %s/timestamps/%s.txt: frame times are frame / 10\n", from_kitti.c_str(), o.seq.c_str());
+    nlohmann::json j;
+    j["generator"] = "dynavig-sim --from-kitti";
+    j["source"] = from_kitti;
+    j["sequence"] = o.seq;
+    j["frames"] = rs.frame_times.size();
+    j["frame_times_from_frame_index"] = rs.times_from_frame_index;
+    j["interpolated_object_boxes"] = rs.interpolated;
+    j["imu"] = {{"rate_hz", kImuRate}, {"records", rs.imu_records}, {"gyro_noise_density", o.noise.gyro_noise_density},
+                {"accel_noise_density", o.noise.accel_noise_density}, {"gyro_bias_random_walk", o.noise.gyro_bias_random_walk},
+                {"accel_bias_random_walk", o.noise.accel_bias_random_walk}, {"source", "C2 cubic spline through the oxts poses"}};
+    const std::filesystem::path meta = std::filesystem::path(o.out_dir) / "sim";
+    std::error_code ec;
+    std::filesystem::create_directories(meta, ec);
+    std::ofstream f(meta / (o.seq + ".json"), std::ios::binary | std::ios::trunc);
+    f << j.dump(2) << "\n";
+    if (!f) {
+      std::cerr << "dynavig-sim: cannot write " << (meta / (o.seq + ".json")).string() << "\n";
+      return 1;
+    }
+    std::fprintf(stderr, "dynavig-sim: replica of %s seq %s: %zu frames (%d interpolated boxes), %d IMU records in %s; render %.1f ms/frame\n",
+                 from_kitti.c_str(), o.seq.c_str(), rs.frame_times.size(), rs.interpolated, rs.imu_records, o.out_dir.c_str(),
+                 1e3 * rs.render_seconds / rs.frame_times.size());
+    return 0;
+  }
   o.origin.lat = lat_deg / kRadToDeg;
   o.origin.lon = lon_deg / kRadToDeg;
   std::string error;

@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include "dynavig/gnss/geodesy.hpp"
+#include "dynavig/sim/replica.hpp"
 #include "dynavig/sim/sequence.hpp"
 
 #include <opencv2/imgcodecs.hpp>
@@ -731,6 +732,182 @@ TEST_CASE("command line: clear errors and non-zero exits for bad arguments") {
   CHECK(fs::exists(dir / "ok" / "sim" / "0000.json"));
 }
 #endif
+
+TEST_CASE("replica: real KITTI 0003 and 0005 rendered, ground truth copied, boxes agree with label_02") {
+  const fs::path kitti = fs::path(DYNAVIG_SHARED_DATA) / "kitti" / "tracking";
+  if (!fs::exists(kitti / "oxts" / "0003.txt")) {
+    MESSAGE("SKIPPED LOUDLY: no KITTI data at " << kitti.string());
+    return;
+  }
+  // 0003 whole (144 frames): byte-identical copies; 0005 first 40 of 297 frames: byte-identical prefixes.
+  for (const auto& [seq, frames] : std::vector<std::pair<std::string, int>>{{"0003", 0}, {"0005", 40}}) {
+    ReplicaOptions o;
+    o.kitti_dir = kitti.string();
+    o.seq = seq;
+    o.frames = frames;
+    o.out_dir = scratch("replica-" + seq).string();
+    o.noise = ImuNoise::none();
+    ReplicaSummary rs;
+    std::string err;
+    const auto t0 = std::chrono::steady_clock::now();
+    REQUIRE_MESSAGE(generate_replica(o, &rs, &err), err);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::size_t n = rs.frame_times.size();
+    CHECK_FALSE(rs.times_from_frame_index);
+    const auto src_oxts = lines_of(kitti / "oxts" / (seq + ".txt"));
+    if (frames == 0) {
+      CHECK(n == src_oxts.size());
+      for (const char* sub : {"oxts", "label_02", "calib"})
+        CHECK_MESSAGE(slurp(fs::path(o.out_dir) / sub / (seq + ".txt")) == slurp(kitti / sub / (seq + ".txt")), sub);
+    } else {
+      CHECK(n == static_cast<std::size_t>(frames));
+      const std::string src = slurp(kitti / "oxts" / (seq + ".txt"));
+      const std::string out = slurp(fs::path(o.out_dir) / "oxts" / (seq + ".txt"));
+      CHECK(src.compare(0, out.size(), out) == 0);
+      CHECK(lines_of(fs::path(o.out_dir) / "oxts" / (seq + ".txt")).size() == n);
+      std::string kept;
+      for (const auto& line : lines_of(kitti / "label_02" / (seq + ".txt")))
+        if (std::stoi(line) < frames) kept += line + "\n";
+      CHECK(slurp(fs::path(o.out_dir) / "label_02" / (seq + ".txt")) == kept);
+      CHECK(slurp(fs::path(o.out_dir) / "calib" / (seq + ".txt")) == slurp(kitti / "calib" / (seq + ".txt")));
+    }
+    const auto stamps = lines_of(fs::path(o.out_dir) / "raw" / seq / "image_02" / "timestamps.txt");
+    const auto src_stamps = lines_of(kitti / "timestamps" / (seq + ".txt"));
+    REQUIRE(stamps.size() == n);
+    for (std::size_t k = 0; k < n; ++k) CHECK(stamps[k] == src_stamps[k]);
+
+    // Rendered boxes against label_02's 2-D boxes: silhouettes of the labelled boxes (all faces, no depth
+    // test, so occlusion does not count), bounded, against the annotated box, where not truncated.
+    Renderer renderer(rs.calib);
+    const SE3<double> T_B_C2 = SE3<double>(Eigen::Matrix4d(T_C2_B_exact(rs.calib))).inverse();
+    double min_iou = 1.0, sum_iou = 0.0, min_iou_proj = 1.0, worst_render = 0.0;
+    int compared = 0, below = 0, below_proj = 0, leaving = 0;
+    cv::Mat mask(renderer.height(), renderer.width(), CV_8U);
+    for (std::size_t f = 0; f < n; ++f) {
+      const SE3<double> T_CN = (rs.poses[f].T_NB * T_B_C2).inverse();
+      for (const ReplicaObject& ob : rs.objects[f]) {
+        if (!ob.labelled || ob.truncated != 0) continue;
+        std::vector<Triangle> tris;
+        std::vector<Surface> surfaces;
+        add_box(tris, surfaces, ob.p_N, ob.axes_N, ob.l, ob.w, ob.h, Surface());
+        mask.setTo(0);
+        renderer.coverage(tris, T_CN, mask);
+        cv::Rect r = cv::boundingRect(mask);
+        if (r.area() == 0) continue;
+        // pixel extents -> continuous box: pixel i covers [i - 0.5, i + 0.5]
+        const Eigen::Vector4d rendered(r.x - 0.5, r.y - 0.5, r.x + r.width - 0.5, r.y + r.height - 0.5);
+        // the exact projection of the labelled 3-D box with P2
+        Eigen::Vector4d projected(1e9, 1e9, -1e9, -1e9);
+        const Eigen::Matrix4d T_C0_N = rs.calib.T_C0_B() * rs.poses[f].T_NB.inverse().matrix();
+        for (int k = 0; k < 8; ++k) {
+          const Eigen::Vector3d c = ob.p_N + ((k & 1) ? 0.5 : -0.5) * ob.l * ob.axes_N.col(0) +
+                                    ((k & 2) ? 0.5 : -0.5) * ob.w * ob.axes_N.col(1) + ((k & 4) ? ob.h : 0.0) * ob.axes_N.col(2);
+          const Eigen::Vector3d x = rs.calib.P[2] * (T_C0_N * c.homogeneous());
+          projected[0] = std::min(projected[0], x.x() / x.z()), projected[2] = std::max(projected[2], x.x() / x.z());
+          projected[1] = std::min(projected[1], x.y() / x.z()), projected[3] = std::max(projected[3], x.y() / x.z());
+        }
+        auto iou_of = [](const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+          const double ix = std::max(0.0, std::min(a[2], b[2]) - std::max(a[0], b[0]));
+          const double iy = std::max(0.0, std::min(a[3], b[3]) - std::max(a[1], b[1]));
+          const double uni = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy;
+          return uni > 0 ? ix * iy / uni : 0.0;
+        };
+        // KITTI flags some boxes cut by the image border as untruncated: leave out every box whose
+        // projection leaves the image
+        if (projected[0] < 0 || projected[1] < 0 || projected[2] > 1241 || projected[3] > 374) {
+          ++leaving;
+          continue;
+        }
+        // the renderer draws the labelled box where P2 puts it: the first/last covered pixel centre is
+        // within half a pixel of the true extreme
+        const double dev = (rendered - projected).cwiseAbs().maxCoeff();
+        CHECK(dev <= 0.5 + 1e-9);
+        worst_render = std::max(worst_render, dev);
+        const double iou = iou_of(rendered, ob.box);
+        const double iou_proj = iou_of(projected, ob.box);
+        min_iou_proj = std::min(min_iou_proj, iou_proj);
+        min_iou = std::min(min_iou, iou), sum_iou += iou, ++compared, below += iou < 0.9;
+        below_proj += iou_proj < 0.9;
+      }
+    }
+    CHECK(compared > 50);
+    CHECK(below == 0);
+    MESSAGE(seq << ": " << n << " frames in " << secs << " s (render " << 1e3 * rs.render_seconds / n << " ms/frame), "
+                << rs.interpolated << " boxes interpolated across gaps; IoU with label_02 over " << compared
+                << " untruncated boxes (" << leaving << " more leave the image): min " << min_iou << ", mean " << sum_iou / std::max(compared, 1) << ", " << below
+                << " below 0.9 (exact P2 projection: min " << min_iou_proj << ", " << below_proj
+                << " below 0.9); rendered vs projected extents within " << worst_render << " px");
+
+    // Trackable texture in every frame.
+    int min_corners = 1 << 30;
+    for (std::size_t f = 0; f < n; ++f) {
+      char file[32];
+      std::snprintf(file, sizeof(file), "%06zu.png", f);
+      const cv::Mat grey = cv::imread((fs::path(o.out_dir) / "image_02" / seq / file).string(), cv::IMREAD_GRAYSCALE);
+      REQUIRE(!grey.empty());
+      std::vector<cv::Point2f> pts;
+      cv::goodFeaturesToTrack(grey, pts, 1000, 0.01, 10.0);
+      min_corners = std::min(min_corners, static_cast<int>(pts.size()));
+    }
+    CHECK(min_corners >= 300);
+    MESSAGE(seq << ": at least " << min_corners << " Shi-Tomasi corners in every frame");
+
+    // The 100 Hz IMU is the exact derivative of the C2 spline through the oxts poses.
+    // (1) the spline passes through every frame's oxts pose;
+    const gnss::LocalTangentPlane ltp = [&] {
+      const auto v = numbers(src_oxts[0]);
+      return gnss::LocalTangentPlane(gnss::Geodetic{v[0] * kPi / 180.0, v[1] * kPi / 180.0, v[2]});
+    }();
+    double knot_dp = 0.0, knot_dR = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const OxtsPose op = parse_oxts(src_oxts[k], ltp, Eigen::Vector3d::Zero());
+      const EgoState e = rs.trajectory.state(rs.frame_times[k]);
+      knot_dp = std::max(knot_dp, (e.T_NB.translation() - op.p).norm());
+      knot_dR = std::max(knot_dR, SO3<double>(Eigen::Matrix3d(op.R.transpose() * e.T_NB.so3().matrix())).log().norm());
+    }
+    CHECK(knot_dp < 1e-8);  // ECEF rounding: 2.2e-16 * 6.4e6 m = 1.4e-9 m per conversion, a few conversions
+    CHECK(knot_dR < 1e-12);
+    // (2) the written records' angular rate and specific force are the derivatives of the spline's pose:
+    // central differences with step d and d/2 (away from knots, where the spline is a polynomial); by
+    // Richardson their error is ~ |D(d) - D(d/2)| / 3, allowed twice that plus the 14-digit printing.
+    const fs::path data = fs::path(o.out_dir) / "raw" / seq / "oxts" / "data";
+    double worst_w = 0.0, worst_f = 0.0, max_f = 0.0, max_jump = 0.0;
+    Eigen::Vector3d f_prev = Eigen::Vector3d::Zero();
+    const double d = 1e-3;
+    for (int k = 0; k < rs.imu_records; ++k) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%010d.txt", k);
+      const OxtsPose rec = parse_oxts(slurp(data / name), ltp, Eigen::Vector3d::Zero());
+      max_f = std::max(max_f, (rec.accel - Eigen::Vector3d(0, 0, kGravity)).norm());
+      if (k > 0) max_jump = std::max(max_jump, (rec.accel - f_prev).norm());
+      f_prev = rec.accel;
+      const double t = 0.01 * k;
+      bool near_knot = false;
+      for (double tk : rs.frame_times) near_knot = near_knot || std::abs(tk - t) < 2.0 * d;
+      if (near_knot || t < 2 * d || t > rs.frame_times.back() - 2 * d) continue;
+      auto numeric = [&](double h, Eigen::Vector3d& w, Eigen::Vector3d& f) {
+        const EgoState a = rs.trajectory.state(t - h), b = rs.trajectory.state(t), c = rs.trajectory.state(t + h);
+        w = SO3<double>(Eigen::Matrix3d(a.T_NB.so3().matrix().transpose() * c.T_NB.so3().matrix())).log() / (2 * h);
+        const Eigen::Vector3d acc = (c.T_NB.translation() - 2 * b.T_NB.translation() + a.T_NB.translation()) / (h * h);
+        f = b.T_NB.so3().matrix().transpose() * (acc + Eigen::Vector3d(0, 0, kGravity));
+      };
+      Eigen::Vector3d w1, f1, w2, f2;
+      numeric(d, w1, f1);
+      numeric(0.5 * d, w2, f2);
+      const double bw = 2.0 * (w1 - w2).norm() + 1e-9, bf = 2.0 * (f1 - f2).norm() + 1e-6;  // 1e-6: rounding in the second difference
+      CHECK((rec.gyro - w2).norm() <= bw);
+      CHECK((rec.accel - f2).norm() <= bf);
+      worst_w = std::max(worst_w, (rec.gyro - w2).norm());
+      worst_f = std::max(worst_f, (rec.accel - f2).norm());
+    }
+    MESSAGE(seq << ": spline through the oxts poses within " << knot_dp << " m / " << knot_dR << " rad; written IMU vs "
+                << "numerical derivatives: " << worst_w << " rad/s, " << worst_f << " m/s^2; specific force minus gravity up to "
+                << max_f << " m/s^2, sample-to-sample jumps up to " << max_jump << " m/s^2 (oxts jitter)");
+    const auto imu_stamps = lines_of(fs::path(o.out_dir) / "raw" / seq / "oxts" / "timestamps.txt");
+    CHECK(static_cast<int>(imu_stamps.size()) == rs.imu_records);
+    CHECK(imu_stamps.front() == src_stamps.front());
+  }
+}
 
 TEST_CASE("cleanup") {
   std::error_code ec;

@@ -82,8 +82,9 @@ class Gaussian {
   double spare_ = 0.0;
 };
 
-// Samples at t_k = t0 + k dt, k = 0 .. n-1.
-inline std::vector<ImuRecord> synthesize_imu(const EgoTrajectory& ego, double t0, int n, double dt,
+// Samples at t_k = t0 + k dt, k = 0 .. n-1, of any trajectory with `EgoState state(double t)`.
+template <typename Trajectory>
+std::vector<ImuRecord> synthesize_imu(const Trajectory& ego, double t0, int n, double dt,
                                              const ImuNoise& noise, std::uint64_t seed) {
   Gaussian g(seed);
   std::vector<ImuRecord> out(static_cast<std::size_t>(n));

@@ -54,10 +54,10 @@ inline float face_shade(const Eigen::Vector3d& normal) {
 
 // An upright box (bottom centre p, heading yaw, dimensions l along x, w along y, h up) as 10 triangles
 // (no bottom); one surface per face, appended to `surfaces`.
-inline void add_box(std::vector<Triangle>& tris, std::vector<Surface>& surfaces, const Eigen::Vector3d& p, double yaw,
-                    double l, double w, double h, const Surface& base) {
-  const Eigen::Vector3d ex(std::cos(yaw), std::sin(yaw), 0.0), ey(-std::sin(yaw), std::cos(yaw), 0.0),
-      ez(0.0, 0.0, 1.0);
+// A box with axes (columns of `axes`: x along l, y along w, z along h) and bottom centre p.
+inline void add_box(std::vector<Triangle>& tris, std::vector<Surface>& surfaces, const Eigen::Vector3d& p,
+                    const Eigen::Matrix3d& axes, double l, double w, double h, const Surface& base) {
+  const Eigen::Vector3d ex = axes.col(0), ey = axes.col(1), ez = axes.col(2);
   auto corner = [&](double sx, double sy, double sz) -> Eigen::Vector3d {
     return p + sx * 0.5 * l * ex + sy * 0.5 * w * ey + sz * h * ez;
   };
@@ -87,6 +87,11 @@ inline void add_box(std::vector<Triangle>& tris, std::vector<Surface>& surfaces,
     tris.push_back(t1);
     tris.push_back(t2);
   }
+}
+
+inline void add_box(std::vector<Triangle>& tris, std::vector<Surface>& surfaces, const Eigen::Vector3d& p, double yaw,
+                    double l, double w, double h, const Surface& base) {
+  add_box(tris, surfaces, p, rot_z(yaw), l, w, h, base);
 }
 
 class Renderer {

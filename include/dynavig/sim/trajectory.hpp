@@ -291,6 +291,32 @@ class Route {
     return r;
   }
 
+  // Through a polyline (points at least a few centimetres apart), re-sampled every ds along it; headings
+  // from the chord directions averaged over +-2 m.
+  static Route from_polyline(const std::vector<Eigen::Vector2d>& pts, double ds = 0.25) {
+    Route r;
+    r.ds_ = ds;
+    std::vector<double> acc(pts.size(), 0.0);
+    for (std::size_t i = 1; i < pts.size(); ++i) acc[i] = acc[i - 1] + (pts[i] - pts[i - 1]).norm();
+    std::size_t seg = 0;
+    for (double s = 0.0; s <= acc.back() + 1e-9; s += ds) {
+      while (seg + 2 < pts.size() && acc[seg + 1] < s) ++seg;
+      const double len = acc[seg + 1] - acc[seg];
+      const double f = len > 0 ? std::clamp((s - acc[seg]) / len, 0.0, 1.0) : 0.0;
+      r.points_.push_back((1.0 - f) * pts[seg] + f * pts[seg + 1]);
+    }
+    const int n = static_cast<int>(r.points_.size()), k = std::max(1, static_cast<int>(std::lround(2.0 / ds)));
+    double prev = 0.0;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d d = r.points_[std::min(n - 1, i + k)] - r.points_[std::max(0, i - k)];
+      double h = std::atan2(d.y(), d.x());
+      if (i > 0) h = prev + wrap_angle(h - prev);
+      r.headings_.push_back(h);
+      prev = h;
+    }
+    return r;
+  }
+
   double length() const { return ds_ * static_cast<double>(points_.size() - 1); }
   Eigen::Vector2d point(double s) const {
     const auto [k, f] = locate(s);

@@ -76,33 +76,47 @@ struct Keepout {
   }
 };
 
-inline Eigen::Vector3d on_ground(const Terrain& terrain, const Eigen::Vector2d& xy, double dz = 0.0) {
+template <typename TerrainT>
+Eigen::Vector3d on_ground(const TerrainT& terrain, const Eigen::Vector2d& xy, double dz = 0.0) {
   return Eigen::Vector3d(xy.x(), xy.y(), terrain.height(xy) + dz);
 }
 
 }  // namespace detail
 
-// Builds the static world for trajectory times [t_begin, t_end].
-inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin, double t_end) {
+// Positions the world must keep clear of (radius each): the ego's path and the objects' swept boxes.
+struct Keepout {
+  std::vector<Eigen::Vector2d> points;
+  std::vector<double> radius;
+  void add(const Eigen::Vector2d& p, double r) { points.push_back(p), radius.push_back(r); }
+};
+
+inline Keepout scenario_keepout(const Scenario& sc, double t_begin, double t_end) {
+  Keepout k;
+  for (double t = t_begin; t <= t_end + 1e-9; t += 0.25) {
+    k.add(sc.ego.xy(t), 2.5);
+    for (const ObjectTrack& o : sc.objects) {
+      if (t < o.t_begin || t > o.t_end) continue;
+      k.add(object_pose(o, sc.routes[o.route], sc.terrain, t).p_N.head<2>(), 0.5 * std::hypot(o.l, o.w) + 0.3);
+    }
+  }
+  return k;
+}
+
+// Builds the static world along `road`, on `terrain`, clear of `keepout`.
+template <typename TerrainT>
+StaticWorld build_world(const Route& road, const RoadLayout& L, const TerrainT& terrain, const Keepout& keepout,
+                        unsigned seed) {
   StaticWorld w;
   std::mt19937_64 rng(seed * 104729ULL + 3ULL);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   auto uniform = [&](double a, double b) { return a + (b - a) * uni(rng); };
-  const Route& road = sc.routes[0];
-  const RoadLayout& L = sc.layout;
   const double s_lo = -80.0, s_hi = road.length() + 60.0;
 
   // What must stay clear: the road's own path, the ego, every object over time.
   detail::Keepout keep;
   for (double s = s_lo; s <= s_hi; s += 1.0) keep.points.push_back(road.point(s)), keep.radius.push_back(1.5);
-  for (double t = t_begin; t <= t_end + 1e-9; t += 0.25) {
-    keep.points.push_back(sc.ego.xy(t)), keep.radius.push_back(2.5);
-    for (const ObjectTrack& o : sc.objects) {
-      if (t < o.t_begin || t > o.t_end) continue;
-      keep.points.push_back(object_pose(o, sc.routes[o.route], sc.terrain, t).p_N.head<2>());
-      keep.radius.push_back(0.5 * std::hypot(o.l, o.w) + 0.3);
-    }
-  }
+  keep.points.insert(keep.points.end(), keepout.points.begin(), keepout.points.end());
+  keep.radius.insert(keep.radius.end(), keepout.radius.begin(), keepout.radius.end());
   keep.build();
 
   // ---- road strip: bands of constant material across the road ----
@@ -125,7 +139,7 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
         uv[3] = Eigen::Vector2f(static_cast<float>(s0), static_cast<float>(l1));
       }
       Eigen::Vector3d p[4];
-      for (int k = 0; k < 4; ++k) p[k] = detail::on_ground(sc.terrain, q[k], dz);
+      for (int k = 0; k < 4; ++k) p[k] = detail::on_ground(terrain, q[k], dz);
       w.triangles.push_back({{p[0], p[1], p[2]}, {uv[0], uv[1], uv[2]}, id});
       w.triangles.push_back({{p[0], p[2], p[3]}, {uv[0], uv[2], uv[3]}, id});
     }
@@ -169,7 +183,7 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
                                 lo + Eigen::Vector2d((ix + 1) * cell, (iy + 1) * cell), lo + Eigen::Vector2d(ix * cell, (iy + 1) * cell)};
         Eigen::Vector3d p[4];
         Eigen::Vector2f uv[4];
-        for (int k = 0; k < 4; ++k) p[k] = detail::on_ground(sc.terrain, q[k], -0.04), uv[k] = q[k].cast<float>();
+        for (int k = 0; k < 4; ++k) p[k] = detail::on_ground(terrain, q[k], -0.04), uv[k] = q[k].cast<float>();
         w.triangles.push_back({{p[0], p[1], p[2]}, {uv[0], uv[1], uv[2]}, id});
         w.triangles.push_back({{p[0], p[2], p[3]}, {uv[0], uv[2], uv[3]}, id});
       }
@@ -190,7 +204,7 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
       f.colour = palette[rng() % 6];
       f.seed = static_cast<std::uint32_t>(rng());
       if (keep.clear(c, yaw, 0.5 * len, 0.5 * depth, 1.5))
-        add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, c, -2.0), yaw, len, depth, height + 2.0, f);
+        add_box(w.triangles, w.surfaces, detail::on_ground(terrain, c, -2.0), yaw, len, depth, height + 2.0, f);
       s += len + uniform(L.facade_gap_min, L.facade_gap_max);
     }
   }
@@ -208,14 +222,14 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
       pole.material = Material::Pole;
       pole.seed = static_cast<std::uint32_t>(rng());
       const double h = uniform(4.0, 6.0);
-      add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, c), yaw, 0.18, 0.18, h, pole);
+      add_box(w.triangles, w.surfaces, detail::on_ground(terrain, c), yaw, 0.18, 0.18, h, pole);
       if (k % 2 == 0) {
         Surface sign;
         sign.material = Material::Sign;
         sign.colour = sign_colours[rng() % 3];
         sign.seed = static_cast<std::uint32_t>(rng());
         const Eigen::Vector2d cs = c + 0.12 * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
-        add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, cs, 2.3), yaw, 0.05, 0.75, 0.75, sign);
+        add_box(w.triangles, w.surfaces, detail::on_ground(terrain, cs, 2.3), yaw, 0.05, 0.75, 0.75, sign);
       }
       // a bin or a box beside every third pole
       if (k % 3 == 1) {
@@ -225,12 +239,16 @@ inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin
           bin.material = Material::Sign;
           bin.colour = Eigen::Vector3f(0.2f, 0.35f, 0.2f);
           bin.seed = static_cast<std::uint32_t>(rng());
-          add_box(w.triangles, w.surfaces, detail::on_ground(sc.terrain, cb), yaw + 0.3, 0.6, 0.6, 1.05, bin);
+          add_box(w.triangles, w.surfaces, detail::on_ground(terrain, cb), yaw + 0.3, 0.6, 0.6, 1.05, bin);
         }
       }
     }
   }
   return w;
+}
+
+inline StaticWorld build_world(const Scenario& sc, unsigned seed, double t_begin, double t_end) {
+  return build_world(sc.routes[0], sc.layout, sc.terrain, scenario_keepout(sc, t_begin, t_end), seed);
 }
 
 // The boxes of the objects at time t (one surface per face), for rendering.
