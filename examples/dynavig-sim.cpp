@@ -56,6 +56,7 @@ nlohmann::json describe(const dynavig::sim::SimOptions& o, const dynavig::sim::S
   for (const auto& ob : s.scenario.objects) objects.push_back({{"type", class_name(ob.cls)}, {"h", ob.h}, {"w", ob.w}, {"l", ob.l}});
   j["objects"] = objects;
   j["image_noise"] = o.image_noise;
+  j["exposure_change"] = o.exposure_change;
   return j;
 }
 
@@ -88,6 +89,7 @@ int main(int argc, char** argv) {
   app.add_option("--origin-lon", lon_deg, "geodetic longitude of the first frame, degrees")->capture_default_str();
   app.add_option("--origin-alt", o.origin.alt, "ellipsoidal height of the first frame, metres")->capture_default_str();
   app.add_option("--image-noise", o.image_noise, "std of additive image noise, grey levels")->capture_default_str();
+  app.add_option("--exposure-change", o.exposure_change, "relative amplitude of a slow exposure change, in [0, 1)")->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress bar");
   app.add_option("--from-kitti", from_kitti,
                  "KITTI replica: a KITTI tracking training folder (oxts/, calib/, label_02/, timestamps/) whose "
@@ -113,7 +115,7 @@ int main(int argc, char** argv) {
     }
     ReplicaOptions r;
     r.kitti_dir = from_kitti, r.out_dir = o.out_dir, r.seq = o.seq, r.frames = o.frames, r.seed = o.seed;
-    r.noise = o.noise, r.image_noise = o.image_noise;
+    r.noise = o.noise, r.image_noise = o.image_noise, r.exposure_change = o.exposure_change;
     std::string error;
     if (!check_options(o, &error)) {
       std::cerr << "dynavig-sim: " << error << "\n";

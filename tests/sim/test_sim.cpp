@@ -909,6 +909,68 @@ TEST_CASE("replica: real KITTI 0003 and 0005 rendered, ground truth copied, boxe
   }
 }
 
+TEST_CASE("image noise and exposure change do what they say") {
+  auto frames = [](double noise, double exposure, const std::string& name) {
+    SimOptions o;
+    o.scenario = "stationary", o.frames = 3, o.seed = 5, o.image_noise = noise, o.exposure_change = exposure;
+    o.out_dir = scratch(name).string();
+    std::string err;
+    REQUIRE_MESSAGE(generate_sequence(o, nullptr, &err), err);
+    std::vector<cv::Mat> out;
+    for (int f = 0; f < 3; ++f) {
+      char file[32];
+      std::snprintf(file, sizeof(file), "%06d.png", f);
+      cv::Mat m;
+      cv::imread((fs::path(o.out_dir) / "image_02" / "0000" / file).string()).convertTo(m, CV_64FC3);
+      out.push_back(m);
+    }
+    return out;
+  };
+  const auto clean = frames(0.0, 0.0, "pn-clean"), noisy = frames(3.0, 0.0, "pn-noise"), lit = frames(0.0, 0.2, "pn-lit");
+  const auto t = make_frame_times(3, 5);
+  for (int f = 0; f < 3; ++f) {
+    // noise: the residual's standard deviation is the configured one with the rounding to integers,
+    // sqrt(3^2 + 1/12) = 3.014 (clipping at 0/255 is rare here; 1.4e6 samples: sd known to 0.2%)
+    cv::Scalar mean, sd;
+    const cv::Mat diff = noisy[f] - clean[f];
+    cv::meanStdDev(diff.reshape(1), mean, sd);
+    CHECK(std::abs(sd[0] - std::sqrt(9.0 + 1.0 / 12.0)) < 0.02);
+    CHECK(std::abs(mean[0]) < 0.05);
+    // exposure: every pixel is round(clean * (1 + 0.2 sin(2 pi t / 7))), saturated at 255
+    const double gain = 1.0 + 0.2 * std::sin(2.0 * kPi * t[f] / 7.0);
+    int wrong = 0;
+    const cv::Mat a = clean[f].reshape(1), b = lit[f].reshape(1);
+    for (int y = 0; y < a.rows; ++y)
+      for (int x = 0; x < a.cols; ++x)
+        wrong += b.at<double>(y, x) != std::min(255.0, static_cast<double>(std::lround(a.at<double>(y, x) * gain)));
+    CHECK(wrong == 0);
+    const double ratio = cv::sum(lit[f])[0] / cv::sum(clean[f])[0];
+    MESSAGE("frame " << f << ": noise sd " << sd[0] << ", brightness ratio " << ratio << " (gain " << gain << ")");
+  }
+}
+
+TEST_CASE("replica determinism: the same arguments give byte-identical files") {
+  const fs::path kitti = fs::path(DYNAVIG_SHARED_DATA) / "kitti" / "tracking";
+  if (!fs::exists(kitti / "oxts" / "0005.txt")) {
+    MESSAGE("SKIPPED LOUDLY: no KITTI data at " << kitti.string());
+    return;
+  }
+  std::vector<std::map<std::string, std::string>> runs;
+  for (const char* name : {"rep-a", "rep-b"}) {
+    ReplicaOptions o;
+    o.kitti_dir = kitti.string(), o.seq = "0005", o.frames = 4, o.seed = 3;
+    o.out_dir = scratch(name).string();
+    std::string err;
+    REQUIRE_MESSAGE(generate_replica(o, nullptr, &err), err);
+    std::map<std::string, std::string> files;
+    for (const auto& e : fs::recursive_directory_iterator(o.out_dir))
+      if (e.is_regular_file()) files[fs::relative(e.path(), o.out_dir).string()] = slurp(e.path());
+    runs.push_back(files);
+  }
+  CHECK(runs[0] == runs[1]);
+  MESSAGE(runs[0].size() << " files compared");
+}
+
 TEST_CASE("cleanup") {
   std::error_code ec;
   fs::remove_all(fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid())), ec);

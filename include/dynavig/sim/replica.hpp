@@ -178,6 +178,7 @@ struct ReplicaOptions {
   unsigned seed = 1;
   ImuNoise noise;
   double image_noise = 0.0;
+  double exposure_change = 0.0;
 };
 
 struct ReplicaObject {
@@ -500,13 +501,7 @@ inline bool generate_replica(const ReplicaOptions& opt, ReplicaSummary* summary,
     const auto r0 = std::chrono::steady_clock::now();
     renderer.render({&world.triangles, &dyn}, surfaces, (S.poses[f].T_NB * T_B_C2).inverse(), image);
     S.render_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - r0).count();
-    if (opt.image_noise > 0.0) {
-      Gaussian g(opt.seed * 1000003ULL + f);
-      for (int y = 0; y < image.rows; ++y) {
-        auto* row = image.ptr<std::uint8_t>(y);
-        for (int x = 0; x < 3 * image.cols; ++x) row[x] = static_cast<std::uint8_t>(std::clamp(std::lround(row[x] + opt.image_noise * g()), 0L, 255L));
-      }
-    }
+    photometric(image, S.frame_times[f], opt.exposure_change, opt.image_noise, opt.seed * 1000003ULL + f);
     char name[32];
     std::snprintf(name, sizeof(name), "%06zu.png", f);
     if (!cv::imwrite((img_dir / name).string(), image, {cv::IMWRITE_PNG_COMPRESSION, 3})) {

@@ -51,6 +51,7 @@ struct SimOptions {
   int bad_stretches = 3;
   gnss::Geodetic origin{49.0110 / kRadToDeg, 8.4240 / kRadToDeg, 115.0};  // geodetic position of frame 0 (Karlsruhe)
   double image_noise = 0.0;  // standard deviation of additive pixel noise (grey levels)
+  double exposure_change = 0.0;  // relative amplitude of a slow gain change: g(t) = 1 + a sin(2 pi t / 7 s)
   bool render = true;  // false: trajectory, oxts, IMU and time stamps only (no images, no labels)
 };
 
@@ -104,6 +105,7 @@ inline bool check_options(const SimOptions& o, std::string* error) {
   for (double x : d)
     if (!(x >= 0.0) || !std::isfinite(x)) return fail("IMU noise parameters must be finite and non-negative");
   if (!(o.image_noise >= 0.0) || !std::isfinite(o.image_noise)) return fail("--image-noise: must be finite and >= 0");
+  if (!(o.exposure_change >= 0.0 && o.exposure_change < 1.0)) return fail("--exposure-change: must be in [0, 1)");
   if (o.bad_stretches < 0) return fail("--bad-stretches: must be >= 0");
   if (!(std::abs(o.origin.lat) < 0.5 * kPi - 1e-3)) return fail("--origin-lat: must be within (-90, 90) degrees");
   return true;
@@ -145,6 +147,20 @@ inline void remove_matching(const std::filesystem::path& dir, const std::string&
 }  // namespace detail
 
 using Progress = std::function<void(int done, int total)>;
+
+// Exposure change (gain 1 + a sin(2 pi t / 7 s)) and additive Gaussian noise, deterministic per frame.
+inline void photometric(cv::Mat& image, double t, double exposure_change, double noise, std::uint64_t seed) {
+  if (exposure_change <= 0.0 && noise <= 0.0) return;
+  const double gain = 1.0 + exposure_change * std::sin(2.0 * kPi * t / 7.0);
+  Gaussian g(seed);
+  for (int y = 0; y < image.rows; ++y) {
+    auto* row = image.ptr<std::uint8_t>(y);
+    for (int x = 0; x < 3 * image.cols; ++x) {
+      const double v = row[x] * gain + (noise > 0.0 ? noise * g() : 0.0);
+      row[x] = static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+    }
+  }
+}
 
 inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::string* error,
                               const Progress& progress = Progress()) {
@@ -250,14 +266,7 @@ inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::s
       S.labels[static_cast<std::size_t>(f)].push_back(lab);
     }
 
-    if (opt.image_noise > 0.0) {
-      Gaussian g(opt.seed * 1000003ULL + static_cast<std::uint64_t>(f));
-      for (int y = 0; y < H; ++y) {
-        auto* row = image.ptr<std::uint8_t>(y);
-        for (int x = 0; x < 3 * W; ++x)
-          row[x] = static_cast<std::uint8_t>(std::clamp(std::lround(row[x] + opt.image_noise * g()), 0L, 255L));
-      }
-    }
+    photometric(image, t, opt.exposure_change, opt.image_noise, opt.seed * 1000003ULL + static_cast<std::uint64_t>(f));
     {
       char name[32];
       std::snprintf(name, sizeof(name), "%06d.png", f);
