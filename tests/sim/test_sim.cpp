@@ -949,6 +949,41 @@ TEST_CASE("image noise and exposure change do what they say") {
   }
 }
 
+TEST_CASE("replica: objects are interpolated across gaps in their tracks (0004, track 40, frames 2 -> 23)") {
+  const fs::path kitti = fs::path(DYNAVIG_SHARED_DATA) / "kitti" / "tracking";
+  if (!fs::exists(kitti / "oxts" / "0004.txt")) {
+    MESSAGE("SKIPPED LOUDLY: no KITTI data at " << kitti.string());
+    return;
+  }
+  ReplicaOptions o;
+  o.kitti_dir = kitti.string(), o.seq = "0004", o.frames = 25;
+  o.out_dir = scratch("replica-0004").string();
+  ReplicaSummary rs;
+  std::string err;
+  REQUIRE_MESSAGE(generate_replica(o, &rs, &err), err);
+  auto find = [&](std::size_t f) -> const ReplicaObject* {
+    for (const auto& ob : rs.objects[f])
+      if (ob.track == 40) return &ob;
+    return nullptr;
+  };
+  REQUIRE(find(2) != nullptr);
+  REQUIRE(find(23) != nullptr);
+  CHECK(find(2)->labelled);
+  CHECK(find(23)->labelled);
+  const Eigen::Vector3d a = find(2)->p_N, b = find(23)->p_N;
+  double worst = 0.0;
+  for (std::size_t f = 3; f < 23; ++f) {
+    const ReplicaObject* ob = find(f);
+    REQUIRE(ob != nullptr);
+    CHECK_FALSE(ob->labelled);
+    const double s = (static_cast<double>(f) - 2.0) / 21.0;
+    worst = std::max(worst, (ob->p_N - ((1 - s) * a + s * b)).norm());
+  }
+  CHECK(worst < 1e-12);
+  CHECK(rs.interpolated == 20);
+  MESSAGE("track 40: 20 frames interpolated over " << (b - a).norm() << " m");
+}
+
 TEST_CASE("replica determinism: the same arguments give byte-identical files") {
   const fs::path kitti = fs::path(DYNAVIG_SHARED_DATA) / "kitti" / "tracking";
   if (!fs::exists(kitti / "oxts" / "0005.txt")) {
