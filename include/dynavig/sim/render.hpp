@@ -246,8 +246,10 @@ class Renderer {
 
   // ---- textures ----
   float noise(float x, float y) const {
-    const float fxl = std::floor(x), fyl = std::floor(y);
-    const int ix = static_cast<int>(fxl) & 255, iy = static_cast<int>(fyl) & 255;
+    int ixl = static_cast<int>(x), iyl = static_cast<int>(y);  // floor without the libm call
+    ixl -= x < static_cast<float>(ixl), iyl -= y < static_cast<float>(iyl);
+    const float fxl = static_cast<float>(ixl), fyl = static_cast<float>(iyl);
+    const int ix = ixl & 255, iy = iyl & 255;
     float tx = x - fxl, ty = y - fyl;
     tx = tx * tx * (3.0f - 2.0f * tx);
     ty = ty * ty * (3.0f - 2.0f * ty);
