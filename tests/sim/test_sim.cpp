@@ -29,8 +29,17 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// Scratch space under the temporary directory, removed when the test binary exits (filtered runs too).
+struct ScratchRoot {
+  fs::path root = fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid()));
+  ~ScratchRoot() {
+    std::error_code ec;
+    fs::remove_all(root, ec);
+  }
+};
 fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid())) / name;
+  static ScratchRoot r;
+  const fs::path p = r.root / name;
   fs::create_directories(p);
   return p;
 }
@@ -1004,10 +1013,4 @@ TEST_CASE("replica determinism: the same arguments give byte-identical files") {
   }
   CHECK(runs[0] == runs[1]);
   MESSAGE(runs[0].size() << " files compared");
-}
-
-TEST_CASE("cleanup") {
-  std::error_code ec;
-  fs::remove_all(fs::temp_directory_path() / ("dynavig-test-sim-" + std::to_string(::getpid())), ec);
-  CHECK(!ec);
 }
