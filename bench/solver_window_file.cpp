@@ -212,7 +212,8 @@ void bench_ceres(benchmark::State& state, ceres::LinearSolverType type) {
     state.SetIterationTime(seconds_since(t0));
   }
   state.counters["final_cost"] = summary.final_cost;
-  state.counters["iterations"] = summary.num_successful_steps + summary.num_unsuccessful_steps;
+  // Linear solves, as the project's count: Ceres' summary lists iteration 0 (the initial evaluation) too.
+  state.counters["iterations"] = double(summary.iterations.size()) - 1;
 }
 
 #endif
