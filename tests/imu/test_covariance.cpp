@@ -12,8 +12,9 @@
 //    is asymptotically chi^2(p (p + 1) / 2) = chi^2(45) (Anderson, "An Introduction to Multivariate
 //    Statistical Analysis", §10.8). Reject if lambda > chi^2_45(0.999) = 80.1 (Wilson-Hilferty: 80.16).
 // The noise is sized so that the linearisation holds (rotation error ~5e-3 rad: second-order terms are
-// ~5e-3 relative, far below the NEES resolution of sqrt(2/(9 N)) = 1.5 % at N = 1000).
-// N = 1000 runs (the issue asks for >= 300) of 100 samples: ~0.3 s natively in Release.
+// ~5e-3 relative, far below the NEES resolution of sqrt(2/(9 N)) = 2.7 % at N = 300).
+// N = 300 runs (the issue asks for >= 300) of 100 samples per scheme: 0.06 s natively in Release, but 10-20 s under
+// qemu-aarch64 (the aarch64_core_tests budget is shared by every core test).
 #include <doctest/doctest.h>
 
 #include <Eigen/Cholesky>
@@ -43,7 +44,7 @@ TEST_CASE("Monte Carlo: sample covariance of the deltas agrees with the propagat
   ImuNoise<double> noise;
   noise.gyro_noise = 5e-3;   // rad/s/sqrt(Hz): 0.05 rad/s per 100 Hz sample
   noise.accel_noise = 5e-2;  // m/s^2/sqrt(Hz): 0.5 m/s^2 per sample
-  const int N = 1000;
+  const int N = 300;
   for (IntegrationScheme scheme : {IntegrationScheme::kMidpoint, IntegrationScheme::kSampleHold}) {
     PreintegrationOptions<double> opt;
     opt.scheme = scheme;
