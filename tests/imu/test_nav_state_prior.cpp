@@ -8,6 +8,7 @@
 
 #include "dynavig/imu/nav_state_prior.hpp"
 #include "dynavig/imu/split_nav_state.hpp"
+#include "dynavig/lie/se3.hpp"
 #include "support/numeric_diff.hpp"
 
 using namespace dynavig;
@@ -84,11 +85,36 @@ TEST_CASE_TEMPLATE("NavStatePrior: residual is the decoupled (Ceres) form, zero 
   CHECK_FALSE(NavStatePrior<S>(mean, bad).evaluate(x, &r));
 }
 
+TEST_CASE_TEMPLATE("NavStatePrior: the SE(3)-log (GTSAM) form", S, double, float) {
+  const NavState<S> mean = some_state<S>();
+  const auto sigma = some_sigmas<S>();
+  const NavStatePrior<S> prior(mean, sigma, PriorForm::kSe3Log);
+  CHECK(prior.form() == PriorForm::kSe3Log);
+  std::mt19937 rng(5);
+  const NavState<S> x = mean.plus(random_tangent<S>(rng, 0.4));
+  Eigen::Matrix<S, 15, 1> r, r_decoupled;
+  REQUIRE(prior.evaluate(x, &r));
+  REQUIRE(NavStatePrior<S>(mean, sigma).evaluate(x, &r_decoupled));
+  // [r_p, r_R] = Log_SE3(T_^-1 T) (translation first, lie/se3.hpp), scaled by the sigmas; the rest as kDecoupled.
+  const SE3<S> T_mean(mean.R, mean.p), T_x(x.R, x.p);
+  const Eigen::Matrix<S, 6, 1> tau = (T_mean.inverse() * T_x).log();
+  const S eps = S(100) * std::numeric_limits<S>::epsilon();
+  for (int i = 0; i < 6; ++i) CHECK(std::abs(r(i) - tau(i) / sigma(i)) <= eps * (S(1) + std::abs(r(i))));
+  CHECK((r.template tail<12>() - r_decoupled.template tail<12>()).norm() <= eps * (S(1) + r.norm()));
+  // First-order agreement: the translation parts differ by (Jl^-1(phi) - I) t = O(|phi| |t|).
+  const S phi = r_decoupled.template segment<3>(3).cwiseProduct(sigma.template segment<3>(3)).norm();
+  const S t = r_decoupled.template head<3>().cwiseProduct(sigma.template head<3>()).norm();
+  CHECK((r.template head<3>() - r_decoupled.template head<3>()).cwiseProduct(sigma.template head<3>()).norm() <=
+        S(0.6) * phi * t + eps);
+}
+
 TEST_CASE_TEMPLATE("NavStatePrior: Jacobian against central differences (typed and raw, and split)", S, double, float) {
   std::mt19937 rng(11);
   const NavState<S> mean = some_state<S>();
-  const NavStatePrior<S> prior(mean, some_sigmas<S>());
-  for (int trial = 0; trial < 5; ++trial) {
+  for (int trial = 0; trial < 10; ++trial) {
+    const PriorForm form = trial % 2 ? PriorForm::kSe3Log : PriorForm::kDecoupled;
+    CAPTURE(trial);
+    const NavStatePrior<S> prior(mean, some_sigmas<S>(), form);
     const NavState<S> x = mean.plus(random_tangent<S>(rng, 0.8));
     Eigen::Matrix<S, 15, 1> r;
     Eigen::Matrix<S, 15, 15> J;

@@ -88,6 +88,21 @@ TEST_CASE("VIW window: cost at TRUTH and INITIAL, term by term, against the file
   CHECK(std::abs(initial.gnss - 18.76) < 0.01);
   CHECK(std::abs(initial.prior - 69.47) < 0.01);
 
+  // GTSAM's prior form (an option): the sum of the file's three GTSAM prior records (README: 15.952191).
+  {
+    system::ViwProblemOptions gtsam_prior;
+    gtsam_prior.prior_form = imu::PriorForm::kSe3Log;
+    system::ViwProblem vp_gtsam(*w, gtsam_prior);
+    vp_gtsam.set_truth();
+    const double file = w->reference_value("term_truth", {"GTSAM", "PriorPose3"}) +
+                        w->reference_value("term_truth", {"GTSAM", "PriorVelocity"}) +
+                        w->reference_value("term_truth", {"GTSAM", "PriorBias"});
+    const system::ViwCostTerms t = vp_gtsam.cost_terms();
+    MESSAGE(describe("prior at TRUTH, SE(3)-log form", t.prior, file));
+    CHECK(relative(t.prior, file) < 1e-9);
+    CHECK(std::abs(t.prior - truth.prior) > 1e-6);  // the forms differ at second order (README: 2.7e-5)
+  }
+
   // The solver's own evaluation of the problem agrees with the term sum.
   solver::SolverOptions options;
   options.max_iterations = 0;

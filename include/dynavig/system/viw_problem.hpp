@@ -3,7 +3,7 @@
 // conventions (../shared/data/windows/README.md §3) expressed as options of those factors:
 //   reprojection (§3.1)  camera::ReprojectionFactor on [pose, landmark], pixel units, sigma_px;
 //   GNSS (§3.2)          gnss::GnssFactor, isotropic sigma, no lever arm;
-//   prior (§3.3)         imu::NavStatePrior (the decoupled "Ceres" form);
+//   prior (§3.3)         imu::NavStatePrior (the decoupled "Ceres" form; GTSAM's SE(3)-log form as an option);
 //   IMU (§3.4) + bias random walk (§3.5)   imu::ImuFactor, whose 15 x 15 covariance is block-diagonal
 //                        between the preintegrated [R, v, p] part and the random walk, so its cost is
 //                        exactly the sum of the two terms; the preintegration uses
@@ -46,6 +46,8 @@ struct ViwCostTerms {
 struct ViwProblemOptions {
   bool eliminate_landmarks = true;  // Schur complement on the landmarks
   double min_depth = 1e-3;          // reprojection: depth below which evaluate fails
+  // The prior's form: the file's "Ceres" costs use kDecoupled; kSe3Log is GTSAM's PriorFactor<Pose3>.
+  imu::PriorForm prior_form = imu::PriorForm::kDecoupled;
 };
 
 class ViwProblem {
@@ -154,7 +156,8 @@ class ViwProblem {
     }
     Eigen::Matrix<double, 15, 1> sigma;
     for (int i = 0; i < 15; ++i) sigma(i) = w.prior_sigma[i];
-    prior_.emplace_back(imu::NavStatePrior<double>(NavState<double>::from_ambient(w.prior_mean.data()), sigma));
+    prior_.emplace_back(
+        imu::NavStatePrior<double>(NavState<double>::from_ambient(w.prior_mean.data()), sigma, options_.prior_form));
   }
 
   void build() {
