@@ -72,7 +72,9 @@ TEST_CASE("real data: IMU factor cost at the window's truth equals the peers' IM
   }
   const double ceres_imu = 29.825356360558526, ceres_bias = 27.874857376754356;
   MESSAGE(std::setprecision(12) << "window10 at truth: IMU " << cost_total - cost_bias << " (Ceres " << ceres_imu << "), bias walk " << cost_bias
-                                    << " (Ceres " << ceres_bias << ")");
+                                    << " (Ceres " << ceres_bias << "); relative differences "
+                                    << std::abs(cost_total - cost_bias - ceres_imu) / ceres_imu << ", "
+                                    << std::abs(cost_bias - ceres_bias) / ceres_bias);
   // Same formulas as the README's (Forster discrete form) on %.17g inputs: the only differences are rounding
   // orders in 90 steps and a 9 x 9 Cholesky of condition ~1e8, i.e. ~1e-16 * 1e8 = 1e-8 relative; 1e-6 leaves
   // margin, and is far inside the README's 1e-3 for independent implementations.
