@@ -240,7 +240,9 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
     Eigen::Map<Eigen::Matrix<Scalar, Tk, Tm>, 0, Eigen::OuterStride<>> block(H + row + std::size_t(col) * ld,
                                                                               Eigen::OuterStride<>(ld));
-    block.noalias() += Jk.transpose() * Jm;
+    // Column by column (contiguous axpys on the columns of Jk^T); as one product Eigen would send these
+    // small sizes to its GEMM kernel, whose packing costs more than the product.
+    for (int j = 0; j < Tm; ++j) block.col(j).noalias() += Jk.transpose() * Jm.col(j);
   }
 
   template <int... ms>

@@ -265,6 +265,14 @@ class Solver {
   struct PointLink {
     int point;
     int position;  // index of this pose in the point's pose list
+    int slot;      // offset of this pose's W block (tangent x 3) in W_ and Y_
+  };
+  // One pose of a point's pose list (point_entries_, begin at point_entry_begin_[p]).
+  struct PointEntry {
+    int offset;   // the pose's offset in the reduced system
+    int tangent;  // its tangent size
+    int slot;     // offset of its W block in W_ and Y_
+    int rank;     // its index among the blocks coupled to points (coupled_offsets_)
   };
 
   static constexpr int kChunk = 64;
@@ -339,6 +347,8 @@ class Solver {
     }
     // Each point's poses, sorted by offset and unique, with the W slots of its residuals.
     w_begin_.assign(points + 1, 0);
+    point_entry_begin_.assign(points + 1, 0);
+    point_entries_.clear();
     int w_total = 0;
     for (int p = 0; p < points; ++p) {
       auto& poses = point_poses_[p];
@@ -346,9 +356,12 @@ class Solver {
                 [&](int a, int b) { return layout_.pose_offset[a] < layout_.pose_offset[b]; });
       poses.erase(std::unique(poses.begin(), poses.end()), poses.end());
       w_begin_[p] = w_total;
+      point_entry_begin_[p] = int(point_entries_.size());
       for (std::size_t a = 0; a < poses.size(); ++a) {
-        pose_points_[poses[a]].push_back({p, int(a)});
-        w_total += 3 * problem.block(poses[a]).tangent;
+        const int t = problem.block(poses[a]).tangent;
+        pose_points_[poses[a]].push_back({p, int(a), w_total});
+        point_entries_.push_back({layout_.pose_offset[poses[a]], t, w_total, -1});
+        w_total += 3 * t;
       }
       for (const ResidualRef& ref : point_residuals_[p]) {
         auto& group = problem.group(ref.group);
@@ -366,6 +379,30 @@ class Solver {
       }
     }
     w_begin_[points] = w_total;
+    point_entry_begin_[points] = int(point_entries_.size());
+    // The common tangent size of the blocks that points couple to (the only blocks the Schur kernels see),
+    // 0 if they differ; other free blocks (e.g. a navigation state's speed-bias block) may have any size.
+    uniform_tangent_ = -1;
+    for (const PointEntry& entry : point_entries_) {
+      uniform_tangent_ = uniform_tangent_ < 0 || uniform_tangent_ == entry.tangent ? entry.tangent : 0;
+    }
+    // Blocks coupled to points, in offset order; with a uniform tangent T the Schur pass accumulates their
+    // blocks of S in packed_, the lower block triangle with each T x T block contiguous.
+    coupled_offsets_.clear();
+    for (const PointEntry& entry : point_entries_) coupled_offsets_.push_back(entry.offset);
+    std::sort(coupled_offsets_.begin(), coupled_offsets_.end());
+    coupled_offsets_.erase(std::unique(coupled_offsets_.begin(), coupled_offsets_.end()), coupled_offsets_.end());
+    for (PointEntry& entry : point_entries_) {
+      entry.rank = int(std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), entry.offset) - coupled_offsets_.begin());
+    }
+    const std::size_t num_coupled = coupled_offsets_.size();
+    packed_.assign(uniform_tangent_ > 0 ? num_coupled * (num_coupled + 1) / 2 * std::size_t(uniform_tangent_ * uniform_tangent_) : 0,
+                   Scalar(0));
+    row_work_.assign(pose_blocks_.size(), 0.0);
+    for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
+      row_work_[r] = 1.0 + double(pose_residuals_[pose_blocks_[r]].size());
+      for (const PointLink& link : pose_points_[pose_blocks_[r]]) row_work_[r] += double(link.position + 1);
+    }
 
     const int n = offset;
     H_.setZero(n, n);
@@ -478,15 +515,30 @@ class Solver {
   // H_pp, g (pose rows) and V, g_p, W (points) from the active buffer; parallel, each output owned once.
   void accumulate() {
     const int n = layout_.reduced_size;
-    parallel_for_chunks(options_.num_threads, int(pose_blocks_.size()), 1, [&](int begin, int end) {
-      for (int r = begin; r < end; ++r) {
-        const int b = pose_blocks_[r];
-        const int off = layout_.pose_offset[b];
-        const int size = problem_->block(b).tangent;
-        H_.block(off, 0, size, off + size).setZero();
-        g_pose_.segment(off, size).setZero();
-        for (const ResidualRef& ref : pose_residuals_[b]) {
-          problem_->group(ref.group).add_pose_row(ref.index, ref.slot, layout_, active_, H_.data(), n, g_pose_.data());
+    // Residuals in storage order (their Jacobians are read as one stream), rows of H cut into one range per
+    // thread; each H block sums its residuals in (group, index) order whatever the cut.
+    const int parts = num_parts();
+    const std::vector<int> bounds = row_ranges(parts);
+    parallel_for_chunks(parts, parts, 1, [&](int begin, int end) {
+      for (int part = begin; part < end; ++part) {
+        const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
+        for (int b : pose_blocks_) {
+          const int off = layout_.pose_offset[b];
+          if (off < lo || off >= hi) continue;
+          const int size = problem_->block(b).tangent;
+          H_.block(off, 0, size, off + size).setZero();
+          g_pose_.segment(off, size).setZero();
+        }
+        for (int g = 0; g < problem_->num_groups(); ++g) {
+          auto& group = problem_->group(g);
+          const int num_blocks = group.num_blocks();
+          for (int l = 0; l < group.size(); ++l) {
+            const int* ids = group.block_ids(l);
+            for (int k = 0; k < num_blocks; ++k) {
+              const int off = layout_.pose_offset[ids[k]];
+              if (off >= lo && off < hi) group.add_pose_row(l, k, layout_, active_, H_.data(), n, g_pose_.data());
+            }
+          }
         }
       }
     });
@@ -517,9 +569,30 @@ class Solver {
   int n_pose() const { return layout_.reduced_size; }
 
   // Points out: (V + lambda D)^-1 and Y = W (V + lambda D)^-1; then S and rhs by rows of pose blocks.
+  // The kernels run on fixed-size blocks when every block coupled to a point has the same tangent size (6: SE(3)
+  // poses, 9: BAL cameras), on dynamic-size blocks otherwise; the arithmetic is the same.
   bool eliminate_points(Scalar lambda) {
-    bool ok = true;
-    std::vector<char> point_ok(std::size_t(std::max(1, (num_points_ + kChunk - 1) / kChunk)), 1);
+    switch (uniform_tangent_) {
+      case 6: return eliminate_points_sized<6>(lambda);
+      case 9: return eliminate_points_sized<9>(lambda);
+      default: return eliminate_points_sized<Eigen::Dynamic>(lambda);
+    }
+  }
+  void back_substitute() {
+    switch (uniform_tangent_) {
+      case 6: back_substitute_sized<6>(); return;
+      case 9: back_substitute_sized<9>(); return;
+      default: back_substitute_sized<Eigen::Dynamic>(); return;
+    }
+  }
+
+  // T: the pose blocks' tangent size, or Eigen::Dynamic (sizes read per block).
+  template <int T>
+  bool eliminate_points_sized(Scalar lambda) {
+    using BlockW = Eigen::Matrix<Scalar, T, 3>;
+    using BlockS = Eigen::Matrix<Scalar, T, T>;
+    const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
+    point_ok_.assign(std::size_t(num_chunks), 1);
     parallel_for_chunks(options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
       for (int p = begin; p < end; ++p) {
         Matrix3 V = Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p));
@@ -527,63 +600,141 @@ class Solver {
         Eigen::LLT<Matrix3> llt(V);
         Eigen::Map<Matrix3> Vinv(Vinv_.data() + 9 * std::size_t(p));
         if (llt.info() != Eigen::Success) {
-          point_ok[begin / kChunk] = 0;
+          point_ok_[std::size_t(begin / kChunk)] = 0;
           Vinv.setZero();
           continue;
         }
         Vinv = llt.solve(Matrix3::Identity());
-        const auto& poses = point_poses_[p];
-        int slot = w_begin_[p];
-        for (int b : poses) {
-          const int t = problem_->block(b).tangent;
-          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> W(W_.data() + slot, t, 3);
-          Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Y(Y_.data() + slot, t, 3);
-          Y.noalias() = W * Vinv;
-          slot += 3 * t;
+        if constexpr (T != Eigen::Dynamic) continue;  // fixed T: the Schur pass forms Y itself
+        const Matrix3 Vinv_local = Vinv;
+        for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
+          const PointEntry& entry = point_entries_[std::size_t(e)];
+          Eigen::Map<const BlockW> W(W_.data() + entry.slot, entry.tangent, 3);
+          Eigen::Map<BlockW> Y(Y_.data() + entry.slot, entry.tangent, 3);
+          Y.noalias() = W * Vinv_local;
         }
       }
     });
-    for (char c : point_ok) ok = ok && c;
-    if (!ok) return false;
+    for (char c : point_ok_) {
+      if (!c) return false;
+    }
 
-    parallel_for_chunks(options_.num_threads, int(pose_blocks_.size()), 1, [&](int begin, int end) {
-      for (int r = begin; r < end; ++r) {
-        const int b = pose_blocks_[r];
-        const int off = layout_.pose_offset[b];
-        const int t = problem_->block(b).tangent;
-        S_.block(off, 0, t, off + t) = H_.block(off, 0, t, off + t);
-        for (int i = 0; i < t; ++i) S_(off + i, off + i) += lambda * diag_pose_(off + i);
-        rhs_.segment(off, t) = -g_pose_.segment(off, t);
-        for (const PointLink& link : pose_points_[b]) {
-          const auto& poses = point_poses_[link.point];
-          int slot_a = w_begin_[link.point];
-          for (int a = 0; a < link.position; ++a) slot_a += 3 * problem_->block(poses[a]).tangent;
-          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Ya(Y_.data() + slot_a, t, 3);
-          rhs_.segment(off, t).noalias() += Ya * Eigen::Map<const Vector3>(g_points_.data() + 3 * link.point);
-          int slot_b = w_begin_[link.point];
-          for (int c = 0; c <= link.position; ++c) {
-            const int bc = poses[c];
-            const int tc = problem_->block(bc).tangent;
-            Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> Wc(W_.data() + slot_b, tc, 3);
-            S_.block(off, layout_.pose_offset[bc], t, tc).noalias() -= Ya * Wc.transpose();
-            slot_b += 3 * tc;
+    // S and rhs in point order: each point's W and Y blocks are contiguous, so the pass reads them as
+    // one stream. The rows of S are cut into one range per thread (of about equal work); a range owns its
+    // rows, and every block S_ac still sums its points in increasing point order, whatever the cut: the
+    // result does not depend on the thread count.
+    const int ld = int(S_.rows());
+    const int parts = num_parts();
+    const std::vector<int> bounds = row_ranges(parts);
+    parallel_for_chunks(parts, parts, 1, [&](int begin, int end) {
+      for (int part = begin; part < end; ++part) {
+        const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
+        for (int b : pose_blocks_) {
+          const int off = layout_.pose_offset[b];
+          if (off < lo || off >= hi) continue;
+          const int t = problem_->block(b).tangent;
+          S_.block(off, 0, t, off + t) = H_.block(off, 0, t, off + t);
+          for (int i = 0; i < t; ++i) S_(off + i, off + i) += lambda * diag_pose_(off + i);
+          rhs_.segment(off, t) = -g_pose_.segment(off, t);
+        }
+        // Fixed T: the coupled blocks of these rows move into packed_ (contiguous T x T blocks) for the pass.
+        if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, true);
+        for (int p = 0; p < num_points_; ++p) {
+          const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
+          const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
+          const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
+          for (int a = 0; a < count; ++a) {
+            const PointEntry& ea = entries[a];
+            if (ea.offset < lo) continue;
+            if (ea.offset >= hi) break;
+            const int t = T == Eigen::Dynamic ? ea.tangent : T;
+            // Y_a = W_a (V + lambda D)^-1: from Y_ (dynamic sizes) or formed here (fixed T, saving a pass
+            // over memory); the same arithmetic either way.
+            BlockW Ya_local;
+            if constexpr (T != Eigen::Dynamic) {
+              Ya_local.noalias() = Eigen::Map<const BlockW>(W_.data() + ea.slot) * Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
+            }
+            Eigen::Map<const BlockW> Ya(T != Eigen::Dynamic ? Ya_local.data() : Y_.data() + ea.slot, t, 3);
+            Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset, t).noalias() += Ya * gp;
+            for (int c = 0; c <= a; ++c) {
+              const PointEntry& ec = entries[c];
+              Eigen::Map<const BlockW> Wc(W_.data() + ec.slot, ec.tangent, 3);
+              if constexpr (T != Eigen::Dynamic) {
+                Eigen::Map<BlockS> block(packed_.data() + packed_index(ea.rank, ec.rank) * std::size_t(T * T));
+                // lazyProduct: as a plain product Eigen sends a 9x3 by 3x9 to its GEMM kernel (sizes sum to
+                // 21 > 20), whose packing costs more than the product itself.
+                block.noalias() -= Ya.lazyProduct(Wc.transpose());
+              } else {
+                Eigen::Map<BlockS, 0, Eigen::OuterStride<>> block(S_.data() + ea.offset + std::size_t(ec.offset) * ld, t,
+                                                                  ec.tangent, Eigen::OuterStride<>(ld));
+                // Column by column (contiguous axpys on the columns of Ya), not through Eigen's GEMM kernel.
+                for (int j = 0; j < ec.tangent; ++j) block.col(j).noalias() -= Ya * Wc.row(j).transpose();
+              }
+            }
           }
         }
+        if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, false);
       }
     });
     return true;
   }
 
-  void back_substitute() {
+  // Row ranges for the passes over residuals and points: one per thread, but none below ~4096 pose
+  // pairs or residuals each (a thread costs more than it saves there). The cut never changes results.
+  int num_parts() const {
+    double total = 0;
+    for (double w : row_work_) total += w;
+    return std::max(1, std::min({options_.num_threads, int(pose_blocks_.size()), int(total / 4096.0)}));
+  }
+
+  static std::size_t packed_index(int row_rank, int col_rank) {
+    return std::size_t(row_rank) * std::size_t(row_rank + 1) / 2 + std::size_t(col_rank);
+  }
+  // Moves the lower blocks of the coupled rows with offsets in [lo, hi) between S_ and packed_.
+  template <int T>
+  void copy_packed(int lo, int hi, int ld, bool into_packed) {
+    using BlockS = Eigen::Matrix<Scalar, T, T>;
+    for (int ra = 0; ra < int(coupled_offsets_.size()); ++ra) {
+      const int oa = coupled_offsets_[std::size_t(ra)];
+      if (oa < lo || oa >= hi) continue;
+      for (int rc = 0; rc <= ra; ++rc) {
+        Eigen::Map<BlockS> packed(packed_.data() + packed_index(ra, rc) * std::size_t(T * T));
+        Eigen::Map<BlockS, 0, Eigen::OuterStride<>> block(S_.data() + oa + std::size_t(coupled_offsets_[std::size_t(rc)]) * ld,
+                                                          Eigen::OuterStride<>(ld));
+        if (into_packed) packed = block;
+        else block = packed;
+      }
+    }
+  }
+
+  // Offsets cutting the reduced system's rows into `parts` ranges of about equal Schur work (pairs of
+  // poses sharing a point, counted per row block in build_structure), on row-block boundaries.
+  std::vector<int> row_ranges(int parts) const {
+    std::vector<int> bounds(std::size_t(parts) + 1, layout_.reduced_size);
+    bounds[0] = 0;
+    double total = 0;
+    for (double w : row_work_) total += w;
+    double done = 0;
+    int part = 1;
+    for (std::size_t r = 0; r < pose_blocks_.size() && part < parts; ++r) {
+      done += row_work_[r];
+      if (done >= total * part / parts) {
+        bounds[std::size_t(part++)] = layout_.pose_offset[pose_blocks_[r]] + problem_->block(pose_blocks_[r]).tangent;
+      }
+    }
+    return bounds;
+  }
+
+  template <int T>
+  void back_substitute_sized() {
+    using BlockW = Eigen::Matrix<Scalar, T, 3>;
     parallel_for_chunks(options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
       for (int p = begin; p < end; ++p) {
         Vector3 rhs = Eigen::Map<const Vector3>(g_points_.data() + 3 * std::size_t(p));
-        int slot = w_begin_[p];
-        for (int b : point_poses_[p]) {
-          const int t = problem_->block(b).tangent;
-          Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>> W(W_.data() + slot, t, 3);
-          rhs.noalias() += W.transpose() * dx_pose_.segment(layout_.pose_offset[b], t);
-          slot += 3 * t;
+        for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
+          const PointEntry& entry = point_entries_[std::size_t(e)];
+          Eigen::Map<const BlockW> W(W_.data() + entry.slot, entry.tangent, 3);
+          rhs.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
         }
         Eigen::Map<Vector3>(dx_points_.data() + 3 * std::size_t(p)) =
             -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * rhs;
@@ -652,6 +803,13 @@ class Solver {
   std::vector<std::vector<ResidualRef>> pose_residuals_;
   std::vector<std::vector<PointLink>> pose_points_;
   std::vector<int> w_begin_;
+  std::vector<int> point_entry_begin_;
+  std::vector<PointEntry> point_entries_;
+  std::vector<char> point_ok_;
+  std::vector<double> row_work_;
+  std::vector<int> coupled_offsets_;
+  std::vector<Scalar> packed_;  // per pose row block (reduced order): residuals + Schur pairs
+  int uniform_tangent_ = 0;
 
   MatrixX H_, S_;
   VectorX g_pose_, rhs_, dx_pose_, diag_pose_;
