@@ -52,7 +52,8 @@ class CholmodSolver final : public ReducedSystemSolver<Scalar> {
       }
     }
     if (!cholmod_factorize(S_, factor_, &common_) || common_.status == CHOLMOD_NOT_POSDEF) return false;
-    // cholmod_rcond: (min diag L / max diag L)^2, the same pivot test as the other back ends.
+    // cholmod_rcond: (min diag L / max diag L)^2; with the unit diagonal of the Jacobi-scaled system
+    // max diag L <= 1, so this is no weaker than the other back ends' pivot test.
     if (!pivot_ratio_acceptable<Scalar>(cholmod_rcond(factor_, &common_), pattern_.size)) return false;
     auto* b = static_cast<double*>(rhs_->x);
     for (int i = 0; i < pattern_.size; ++i) b[i] = double(rhs(i));

@@ -61,17 +61,19 @@ inline LowerPattern make_lower_pattern(int size, const std::vector<int>& offsets
   return pattern;
 }
 
-// A Cholesky factor whose pivots span more than 1 / (10 n eps) is treated as singular: an unfixed gauge
-// leaves pivots at rounding level instead of exactly zero, and the step they give is meaningless.
+// The solver hands the back ends a Jacobi-scaled system (unit diagonal), so a squared pivot L_ii^2 is
+// the fraction of variable i's information left after conditioning on the variables before it. Below
+// 10 n eps the variable is a linear combination of the others up to rounding: the system is rank
+// deficient (an unfixed gauge leaves such pivots instead of exact zeros) and the step is refused.
 template <typename Scalar>
-bool pivot_ratio_acceptable(double squared_ratio, int n) {
-  return std::isfinite(squared_ratio) && squared_ratio > 10.0 * n * double(std::numeric_limits<Scalar>::epsilon());
+bool pivot_ratio_acceptable(double min_squared_pivot, int n) {
+  return std::isfinite(min_squared_pivot) && min_squared_pivot > 10.0 * n * double(std::numeric_limits<Scalar>::epsilon());
 }
 template <typename Scalar, typename Diagonal>
 bool pivots_well_conditioned(const Diagonal& diagonal_of_L) {
   if (diagonal_of_L.size() == 0) return true;
-  const double lo = double(diagonal_of_L.cwiseAbs().minCoeff()), hi = double(diagonal_of_L.cwiseAbs().maxCoeff());
-  return pivot_ratio_acceptable<Scalar>((lo / hi) * (lo / hi), int(diagonal_of_L.size()));
+  const double lo = double(diagonal_of_L.cwiseAbs().minCoeff());
+  return pivot_ratio_acceptable<Scalar>(lo * lo, int(diagonal_of_L.size()));
 }
 
 template <typename Scalar>

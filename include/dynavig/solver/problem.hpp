@@ -238,8 +238,10 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     constexpr int Tk = R::kTangentSizes[k];
     constexpr int Tm = R::kTangentSizes[m];
     const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
-    Eigen::Map<Eigen::Matrix<Scalar, Tk, Tm>, 0, Eigen::OuterStride<>> block(H + row + std::size_t(col) * ld,
-                                                                              Eigen::OuterStride<>(ld));
+    // A fixed-size block of the column-major H: a Map of a 1 x n matrix would be row-major and walk the
+    // wrong way through memory.
+    Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> H_map(H, ld, ld);
+    auto block = H_map.template block<Tk, Tm>(row, col);
     // Column by column (contiguous axpys on the columns of Jk^T); as one product Eigen would send these
     // small sizes to its GEMM kernel, whose packing costs more than the product.
     for (int j = 0; j < Tm; ++j) block.col(j).noalias() += Jk.transpose() * Jm.col(j);

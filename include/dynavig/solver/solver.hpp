@@ -157,7 +157,7 @@ class Solver {
       const bool points_ok = eliminate_points(lambda);
       summary.time_schur += seconds_since(t0);
       t0 = Clock::now();
-      const bool solved = points_ok && linear_solver_->solve(S_, rhs_, dx_pose_);
+      const bool solved = points_ok && solve_reduced();
       summary.time_factorize += seconds_since(t0);
       if (!solved) {
         if (!lm) {
@@ -246,7 +246,7 @@ class Solver {
   bool step(Problem<Scalar>& problem, const SolverOptions& options, Scalar lambda, VectorX* dx_pose,
             VectorX* dx_points) {
     if (!linearize_at_current(problem, options) || !eliminate_points(lambda)) return false;
-    if (!linear_solver_->solve(S_, rhs_, dx_pose_)) return false;
+    if (!solve_reduced()) return false;
     back_substitute();
     *dx_pose = dx_pose_;
     *dx_points = Eigen::Map<const VectorX>(dx_points_.data(), Eigen::Index(dx_points_.size()));
@@ -411,6 +411,8 @@ class Solver {
     rhs_.setZero(n);
     dx_pose_.setZero(n);
     diag_pose_.setZero(n);
+    jacobi_.setOnes(n);
+    rhs_scaled_.setZero(n);
     V_.assign(std::size_t(points) * 9, Scalar(0));
     Vinv_.assign(std::size_t(points) * 9, Scalar(0));
     g_points_.assign(std::size_t(points) * 3, Scalar(0));
@@ -578,6 +580,24 @@ class Solver {
       default: return eliminate_points_sized<Eigen::Dynamic>(lambda);
     }
   }
+  // Solves S dx = rhs after Jacobi scaling, S~ = D S D with D = diag(S)^-1/2 (as Ceres' jacobi_scaling):
+  // the factorisation then sees a unit diagonal, so the back ends' pivot test (linear_solvers.hpp) judges
+  // rank by each variable's own scale, not by the spread of scales between a stiff IMU and a weak prior.
+  bool solve_reduced() {
+    const int n = layout_.reduced_size;
+    for (int i = 0; i < n; ++i) {
+      const Scalar d = S_(i, i);
+      jacobi_(i) = d > Scalar(0) && std::isfinite(double(d)) ? Scalar(1) / std::sqrt(d) : Scalar(1);
+    }
+    for (int j = 0; j < n; ++j) {
+      for (int i = j; i < n; ++i) S_(i, j) *= jacobi_(i) * jacobi_(j);
+    }
+    rhs_scaled_ = jacobi_.cwiseProduct(rhs_);
+    if (!linear_solver_->solve(S_, rhs_scaled_, dx_pose_)) return false;
+    dx_pose_ = dx_pose_.cwiseProduct(jacobi_);
+    return true;
+  }
+
   void back_substitute() {
     switch (uniform_tangent_) {
       case 6: back_substitute_sized<6>(); return;
@@ -812,7 +832,7 @@ class Solver {
   int uniform_tangent_ = 0;
 
   MatrixX H_, S_;
-  VectorX g_pose_, rhs_, dx_pose_, diag_pose_;
+  VectorX g_pose_, rhs_, dx_pose_, diag_pose_, jacobi_, rhs_scaled_;
   std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_, Y_;
   std::vector<Scalar*> current_values_, trial_values_;
   std::vector<Scalar> trial_storage_;
