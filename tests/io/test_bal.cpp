@@ -180,8 +180,11 @@ TEST_CASE("BAL dubrovnik-3-7: counts, the README's initial cost, a converging so
   CHECK(std::abs(cost_of(r.value) / 2.764220e+03 - 1.0) < 1e-6);
   const auto summary = solve(r.value, LinearSolverType::kDense, 1);
   CHECK(summary.initial_cost == doctest::Approx(2.764220e+03).epsilon(1e-6));
-  // 38 residuals, 48 unknowns (no gauge fixed): the cost can go to zero; it must at least fall by 1e4.
-  CHECK(summary.final_cost < 2.764220e+03 * 1e-4);
+  // 38 residuals, 48 unknowns (no gauge fixed): the cost can go to zero, and neither solver converges in
+  // 50 iterations. Reference: Ceres 2.1 DENSE_SCHUR with the same model, stopping rule and 50 iterations
+  // (bench/bench_bal.cpp, bench/RESULTS.md) ends at 1.349025e-02.
+  CHECK(summary.iterations == 50);
+  CHECK(std::abs(summary.final_cost / 1.349025e-02 - 1.0) <= 1e-4);
   CHECK(cost_of(r.value) == doctest::Approx(summary.final_cost).epsilon(1e-9));
 }
 
