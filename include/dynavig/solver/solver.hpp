@@ -63,7 +63,13 @@ inline bool converged(Termination t) {
 struct SolverOptions {
   Algorithm algorithm = Algorithm::kLevenbergMarquardt;
   LinearSolverType linear_solver = LinearSolverType::kAuto;
-  int dense_max_size = 800;  // kAuto: dense up to this reduced size, sparse above
+  // kAuto picks dense Cholesky when the reduced system is small or nearly dense (sparse factorisation
+  // gains little there: BAL's reduced camera systems are full), else a sparse one: Eigen's simplicial
+  // LLT up to cholmod_min_size, CHOLMOD's supernodal beyond (measured on the Window10 benchmark: simplicial
+  // 6.4 ms vs CHOLMOD 9.7 ms vs dense 15 ms for 10 factorisations of a 393-dim window, bench/RESULTS.md).
+  int dense_max_size = 100;
+  double dense_min_density = 0.3;  // fraction of the lower triangle that is structurally non-zero
+  int cholmod_min_size = 1000;
   int max_iterations = 50;   // linear solves, successful or not (as Ceres' max_num_iterations)
   double function_tolerance = 1e-6;
   double gradient_tolerance = 1e-10;
@@ -431,31 +437,17 @@ class Solver {
     }
     active_ = 0;
 
-    summary.linear_solver = choose_linear_solver(options, n);
-    make_linear_solver(problem, summary.linear_solver);
+    summary.linear_solver = make_linear_solver(problem, options);
     return true;
   }
 
-  static LinearSolverType choose_linear_solver(const SolverOptions& options, int n) {
-    LinearSolverType type = options.linear_solver;
-    if (type == LinearSolverType::kAuto) {
-#ifdef DYNAVIG_HAVE_CHOLMOD
-      type = n <= options.dense_max_size ? LinearSolverType::kDense : LinearSolverType::kCholmod;
-#else
-      type = n <= options.dense_max_size ? LinearSolverType::kDense : LinearSolverType::kSimplicial;
-#endif
-    }
-#ifndef DYNAVIG_HAVE_CHOLMOD
-    if (type == LinearSolverType::kCholmod) type = LinearSolverType::kSimplicial;
-#endif
-    return type;
-  }
-
-  void make_linear_solver(const Problem<Scalar>& problem, LinearSolverType type) {
+  // Builds the back end; kAuto decides by size and by the density of S's block pattern.
+  LinearSolverType make_linear_solver(const Problem<Scalar>& problem, const SolverOptions& options) {
     const int n = layout_.reduced_size;
-    if (type == LinearSolverType::kDense) {
+    LinearSolverType type = options.linear_solver;
+    if (type == LinearSolverType::kDense || (type == LinearSolverType::kAuto && n <= options.dense_max_size)) {
       linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
-      return;
+      return LinearSolverType::kDense;
     }
     // Block pattern of S: pairs coupled by a residual or by a shared point.
     const int num_pose = int(pose_blocks_.size());
@@ -492,13 +484,22 @@ class Solver {
       rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
     }
     const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
+    if (type == LinearSolverType::kAuto) {
+      const double density = double(pattern.rows.size()) / (0.5 * double(n) * double(n + 1));
+      if (density >= options.dense_min_density) {
+        linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
+        return LinearSolverType::kDense;
+      }
+      type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSimplicial;
+    }
 #ifdef DYNAVIG_HAVE_CHOLMOD
     if (type == LinearSolverType::kCholmod) {
       linear_solver_ = std::make_unique<CholmodSolver<Scalar>>(pattern);
-      return;
+      return type;
     }
 #endif
     linear_solver_ = std::make_unique<SimplicialSolver<Scalar>>(pattern);
+    return LinearSolverType::kSimplicial;
   }
 
   // Cost at `values`, filling buffer `buffer` with residuals (and Jacobians).
