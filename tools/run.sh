@@ -10,26 +10,20 @@ out_dir=${DYNAVIG_OUT_DIR:-$root/out}
 bin=$build_dir/bin
 mkdir -p "$out_dir"
 
-if [[ -x $bin/dynavig-sim && -x $bin/dynavig-replay ]]; then
-  "$bin/dynavig-sim" --out "$out_dir/sim" --seq 0000
-  "$bin/dynavig-replay" --data "$out_dir/sim" --raw "$out_dir/sim/raw/0000" --seq 0000 --out "$out_dir/replay"
+# The embedded default: a synthetic urban sequence in KITTI's layout, written by dynavig-sim.
+sim_dir=$out_dir/sim
+if [[ -x $bin/dynavig-sim ]]; then
+  "$bin/dynavig-sim" --out "$sim_dir" --seq 0000 --scenario urban --seed 1 --frames 100
+  echo "run: synthetic sequence 0000 (KITTI layout) in $sim_dir"
+fi
+if [[ -x $bin/dynavig-replay ]]; then
+  "$bin/dynavig-replay" --data "$sim_dir" --raw "$sim_dir/raw/0000" --seq 0000 --out "$out_dir/replay"
   echo "run: outputs in $out_dir/replay"
   exit 0
 fi
 
-# Until the simulator and the replay exist (issues 5 and 8), run what does exist and say so.
-echo "run: dynavig-sim and dynavig-replay are not built yet; running what exists instead:"
-ran=0
-if [[ -x $bin/dynavig-bench-solver ]]; then
-  "$bin/dynavig-bench-solver" --benchmark_filter='Window10/' --benchmark_out="$out_dir/bench-solver.json" \
-    --benchmark_out_format=json
-  echo "run: solver benchmark results in $out_dir/bench-solver.json"
-  ran=1
-fi
-if [[ -x $bin/test_lie ]]; then
-  "$bin/test_lie" --reporters=console --out="$out_dir/test_lie.txt" >/dev/null
-  tail -n 3 "$out_dir/test_lie.txt"
-  echo "run: Lie-group test report in $out_dir/test_lie.txt"
-  ran=1
-fi
-((ran)) || { echo "run: nothing to run" >&2; exit 1; }
+# Until the replay exists (issue 8), run what does exist and say so.
+echo "run: dynavig-replay is not built yet (issue 8); running the solver on DynaVIG-shaped windows instead:"
+"$bin/dynavig-bench-solver" --benchmark_filter='Window10/' --benchmark_out="$out_dir/bench-solver.json" \
+  --benchmark_out_format=json
+echo "run: solver benchmark (Window10, DynaVIG vs Ceres) in $out_dir/bench-solver.json"
