@@ -17,19 +17,18 @@
 
 namespace dynavig::camera {
 
-template <typename Scalar_>
-class ReprojectionFactor {
+// The chain shared by every factor that observes a point of N from a body pose: r(pose, P_N) with its
+// Jacobians with respect to the pose tangent and to P_N. Factors whose point is itself a function of
+// other blocks (object features) chain J_r_PN.
+template <typename Scalar>
+class BodyPointObservation {
  public:
-  using Scalar = Scalar_;
-  static constexpr int kNumResiduals = 2;
-  static constexpr std::array<int, 2> kAmbientSizes = {7, 3};
-  static constexpr std::array<int, 2> kTangentSizes = {6, 3};
   using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
 
-  ReprojectionFactor(const Pinhole<Scalar>& intrinsics, const SE3<Scalar>& T_BC, const Vector2& observed, Scalar sigma,
-                     Scalar min_depth = Scalar(1e-3))
+  BodyPointObservation(const Pinhole<Scalar>& intrinsics, const SE3<Scalar>& T_BC, const Vector2& observed,
+                       Scalar sigma, Scalar min_depth)
       : K_(intrinsics),
         R_CB_(T_BC.so3().matrix().transpose()),
         t_BC_(T_BC.translation()),
@@ -37,29 +36,29 @@ class ReprojectionFactor {
         inv_sigma_(Scalar(1) / sigma),
         min_depth_(min_depth) {}
 
-  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const Eigen::Map<const Vector3> p_NB(blocks[0]);
-    const Eigen::Quaternion<Scalar> q_NB(blocks[0][6], blocks[0][3], blocks[0][4], blocks[0][5]);
-    const Eigen::Map<const Vector3> P_N(blocks[1]);
+  // pose: [p_NB, q_NB(x, y, z, w)]. J_pose (row-major 2 x 6) and J_r_PN may be null.
+  bool evaluate(const Scalar* pose, const Vector3& P_N, Scalar* residual, Scalar* J_pose,
+                Eigen::Matrix<Scalar, 2, 3>* J_r_PN) const {
+    const Eigen::Map<const Vector3> p_NB(pose);
+    const Eigen::Quaternion<Scalar> q_NB(pose[6], pose[3], pose[4], pose[5]);
     const Matrix3 R_BN = q_NB.toRotationMatrix().transpose();
     const Vector3 P_B = R_BN * (P_N - p_NB);
     const Vector3 P_C = R_CB_ * (P_B - t_BC_);
     if (!(P_C.z() > min_depth_)) return false;
+    const bool want = J_pose || J_r_PN;
     Eigen::Matrix<Scalar, 2, 3> J_pixel_PC;
-    const Vector2 pixel = K_.project(P_C, jacobians ? &J_pixel_PC : nullptr);
+    const Vector2 pixel = K_.project(P_C, want ? &J_pixel_PC : nullptr);
     Eigen::Map<Vector2> r(residual);
     r = (pixel - observed_) * inv_sigma_;
-    if (!jacobians) return true;
+    if (!want) return true;
     const Eigen::Matrix<Scalar, 2, 3> J_r_PB = inv_sigma_ * J_pixel_PC * R_CB_;
-    if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor>> J(jacobians[0]);
-      J.template leftCols<3>() = -J_r_PB * R_BN;
+    const Eigen::Matrix<Scalar, 2, 3> J_PN = J_r_PB * R_BN;
+    if (J_pose) {
+      Eigen::Map<Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor>> J(J_pose);
+      J.template leftCols<3>() = -J_PN;
       J.template rightCols<3>() = J_r_PB * SO3<Scalar>::hat(P_B);
     }
-    if (jacobians[1]) {
-      Eigen::Map<Eigen::Matrix<Scalar, 2, 3, Eigen::RowMajor>> J(jacobians[1]);
-      J = J_r_PB * R_BN;
-    }
+    if (J_r_PN) *J_r_PN = J_PN;
     return true;
   }
 
@@ -72,6 +71,38 @@ class ReprojectionFactor {
   Vector2 observed_;
   Scalar inv_sigma_;
   Scalar min_depth_;
+};
+
+template <typename Scalar_>
+class ReprojectionFactor {
+ public:
+  using Scalar = Scalar_;
+  static constexpr int kNumResiduals = 2;
+  static constexpr std::array<int, 2> kAmbientSizes = {7, 3};
+  static constexpr std::array<int, 2> kTangentSizes = {6, 3};
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+
+  ReprojectionFactor(const Pinhole<Scalar>& intrinsics, const SE3<Scalar>& T_BC, const Vector2& observed, Scalar sigma,
+                     Scalar min_depth = Scalar(1e-3))
+      : observation_(intrinsics, T_BC, observed, sigma, min_depth) {}
+
+  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
+    const Eigen::Map<const Vector3> P_N(blocks[1]);
+    if (!jacobians) return observation_.evaluate(blocks[0], P_N, residual, nullptr, nullptr);
+    Eigen::Matrix<Scalar, 2, 3> J_r_PN;
+    if (!observation_.evaluate(blocks[0], P_N, residual, jacobians[0], jacobians[1] ? &J_r_PN : nullptr)) return false;
+    if (jacobians[1]) {
+      Eigen::Map<Eigen::Matrix<Scalar, 2, 3, Eigen::RowMajor>> J(jacobians[1]);
+      J = J_r_PN;
+    }
+    return true;
+  }
+
+  const Vector2& observed() const { return observation_.observed(); }
+
+ private:
+  BodyPointObservation<Scalar> observation_;
 };
 
 }  // namespace dynavig::camera
