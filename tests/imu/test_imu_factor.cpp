@@ -21,10 +21,7 @@ namespace {
 
 template <typename S>
 Eigen::Matrix<S, 15, 1> random_tangent(std::mt19937& rng, double scale) {
-  std::uniform_real_distribution<double> u(-scale, scale);
-  Eigen::Matrix<S, 15, 1> d;
-  for (int i = 0; i < 15; ++i) d(i) = S(u(rng));
-  return d;
+  return dynavig::test::random_vector<S, 15>(rng, scale);
 }
 
 template <typename S>

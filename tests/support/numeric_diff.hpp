@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 
 namespace dynavig::test {
 
@@ -43,6 +44,15 @@ Eigen::Matrix<Scalar, Rows, Cols> numeric_jacobian(DeltaFn&& delta) {
     J.col(k) = delta(d, Eigen::Matrix<Scalar, Cols, 1>(-d)) / (Scalar(2) * h);
   }
   return J;
+}
+
+// A perturbation with entries uniform in [-scale, scale], for the points at which Jacobians are checked.
+template <typename Scalar, int N>
+Eigen::Matrix<Scalar, N, 1> random_vector(std::mt19937& rng, double scale) {
+  std::uniform_real_distribution<double> u(-scale, scale);
+  Eigen::Matrix<Scalar, N, 1> d;
+  for (int i = 0; i < N; ++i) d(i) = Scalar(u(rng));
+  return d;
 }
 
 }  // namespace dynavig::test

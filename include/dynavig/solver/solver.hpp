@@ -515,6 +515,15 @@ class Solver {
     return total;
   }
 
+  // Calls fn(offset, tangent size) for each free non-eliminated block whose offset lies in [lo, hi).
+  template <typename Fn>
+  void for_each_pose_block_in(int lo, int hi, const Fn& fn) const {
+    for (int b : pose_blocks_) {
+      const int off = layout_.pose_offset[b];
+      if (off >= lo && off < hi) fn(off, problem_->block(b).tangent);
+    }
+  }
+
   // H_pp, g (pose rows) and V, g_p, W (points) from the active buffer; parallel, each output owned once.
   void accumulate() {
     const int n = layout_.reduced_size;
@@ -525,13 +534,10 @@ class Solver {
     parallel_for_chunks(parts, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
-        for (int b : pose_blocks_) {
-          const int off = layout_.pose_offset[b];
-          if (off < lo || off >= hi) continue;
-          const int size = problem_->block(b).tangent;
+        for_each_pose_block_in(lo, hi, [&](int off, int size) {
           H_.block(off, 0, size, off + size).setZero();
           g_pose_.segment(off, size).setZero();
-        }
+        });
         for (int g = 0; g < problem_->num_groups(); ++g) {
           auto& group = problem_->group(g);
           const int num_blocks = group.num_blocks();
@@ -650,14 +656,11 @@ class Solver {
     parallel_for_chunks(parts, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
-        for (int b : pose_blocks_) {
-          const int off = layout_.pose_offset[b];
-          if (off < lo || off >= hi) continue;
-          const int t = problem_->block(b).tangent;
+        for_each_pose_block_in(lo, hi, [&](int off, int t) {
           S_.block(off, 0, t, off + t) = H_.block(off, 0, t, off + t);
           for (int i = 0; i < t; ++i) S_(off + i, off + i) += lambda * diag_pose_(off + i);
           rhs_.segment(off, t) = -g_pose_.segment(off, t);
-        }
+        });
         // Fixed T: the coupled blocks of these rows move into packed_ (contiguous T x T blocks) for the pass.
         if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, true);
         for (int p = 0; p < num_points_; ++p) {
