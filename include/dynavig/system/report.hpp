@@ -312,7 +312,7 @@ inline cv::Mat render_report(const ReportData& data) {
     if (!data.objects.empty()) text(img, "objects: GT thin, estimate thick, one colour per id", at, 0.45);
   }
   if (tv.has_data) {
-    cv::Mat plot = img(tv.area);  // draws clip at the plot area (the equal scale may leave data outside)
+    cv::Mat plot = img(tv.area);  // drawing clips at the plot area (dots and labels at its edge)
     PlotAxes local = tv;
     local.area = cv::Rect(0, 0, tv.area.width, tv.area.height);
     for (const auto& p : data.gnss_p) {
