@@ -1,0 +1,238 @@
+%YAML:1.0
+# DynaVIG configuration (dynavig::system::read_config). Every key is optional: a key left out keeps its
+# default, the value written here. Unknown keys are errors. Camera intrinsics and T_BC come from the
+# KITTI calibration file, not from here.
+
+# sliding-window estimator (system/estimator.hpp)
+estimator:
+  # keyframes in the sliding window; >= 2
+  window_size: 10
+  # GNSS positions in the window (false: VIO, GNSS only initialises)
+  use_gnss: true
+  # static features in the window (false: INS/GNSS only)
+  use_vision: true
+  # continuous-time IMU noise densities
+  imu_noise:
+    # gyroscope white noise sigma_g, rad/s/sqrt(Hz); > 0
+    gyro_noise: 0.00017
+    # accelerometer white noise sigma_a, m/s^2/sqrt(Hz); > 0
+    accel_noise: 0.002
+    # gyroscope bias random walk sigma_bgw, rad/s^2/sqrt(Hz); > 0
+    gyro_bias_walk: 1.9e-05
+    # accelerometer bias random walk sigma_baw, m/s^3/sqrt(Hz); > 0
+    accel_bias_walk: 0.003
+  # gravity vector in N (ENU), m/s^2; must not be zero
+  gravity: [0.0, 0.0, -9.81]
+  # static feature measurement noise, px; > 0
+  pixel_sigma: 1.0
+  # Huber threshold of the static features, px; > 0
+  huber_pixels: 2.0
+  # static feature observations with a larger reprojection error after a solve are removed, px; > 0
+  outlier_pixels: 5.0
+  # minimum ray angle for triangulating a static point, rad; in [0, pi)
+  min_parallax_rad: 0.02
+  # nearest accepted triangulated depth, m; > 0
+  min_depth: 1.0
+  # farthest accepted triangulated depth, m (> min_depth); > 0
+  max_depth: 120.0
+  # LM iterations per window solve, at most; >= 1
+  max_iterations: 8
+  # LM's initial trust region radius (large: starts near Gauss-Newton); > 0
+  initial_trust_region_radius: 1e+12
+  # solver threads; in [1, 256]
+  num_threads: 1
+  # GNSS fixes the initial heading is fitted to; >= 3
+  init_fixes: 4
+  # distance between the first and last initialisation fix, m (a standing start waits for it); > 0
+  init_min_displacement: 10.0
+  # minimum prior standard deviation of the first state's roll and pitch, rad; > 0
+  init_sigma_roll_pitch: 0.005
+  # minimum prior standard deviation of the first yaw, rad; > 0
+  init_sigma_yaw: 0.005
+  # minimum prior standard deviation of the first velocity, m/s; > 0
+  init_sigma_velocity: 0.05
+  # prior standard deviation of the first gyroscope bias, rad/s; > 0
+  init_sigma_gyro_bias: 0.005
+  # prior standard deviation of the first accelerometer bias, m/s^2; > 0
+  init_sigma_accel_bias: 0.1
+  # frames kept while waiting to initialise; older ones are reported as skipped; >= 1
+  max_buffered_frames: 600
+
+# vision front-end (frontend/frame.hpp)
+frontend:
+  # feature budget, spread over the grid (equal share per cell); >= 1
+  max_features: 250
+  # columns of the feature grid; >= 1
+  grid_cols: 8
+  # rows of the feature grid; >= 1
+  grid_rows: 3
+  # distance between features, px; >= 0
+  min_distance: 20.0
+  # Shi-Tomasi: minimum eigenvalue relative to the image's best corner; in (0, 1]
+  quality_level: 0.01
+  # Shi-Tomasi window side, px; in [1, 31]
+  corner_block: 3
+  # LK patch side, px; in [3, 201]
+  lk_window: 15
+  # LK pyramid levels above the image; in [0, 10]
+  lk_levels: 3
+  # LK iterations per level, at most; >= 1
+  lk_iterations: 20
+  # a level's LK iterations stop when the update is below this, px; > 0
+  lk_epsilon: 0.03
+  # forward-backward round trip error above which a track is dropped, px; > 0
+  fb_threshold: 0.5
+  # check tracks with rBRIEF descriptors
+  verify_descriptors: true
+  # rBRIEF distance (of 256 bits) above which a track is dropped; in [0, 256]
+  max_hamming: 64
+  # F-RANSAC distance to the epipolar line, px; > 0
+  ransac_threshold: 1.0
+  # F-RANSAC confidence; in (0, 1)
+  ransac_confidence: 0.999
+  # features closer to the image edge are dropped, px; >= 0
+  border: 1
+  # detections with a lower score are ignored; in [0, 1]
+  min_score: 0.3
+  # box overlap that associates a detection with an object's last box; in [0, 1]
+  match_iou: 0.3
+  # share of a detection's object-labelled features that decides its object; in [0, 1]
+  feature_majority: 0.5
+  # frames an undetected object keeps its id; >= 0
+  max_missed_frames: 5
+  # features within this fraction of the box size from its edge are not the object's; in [0, 0.5)
+  box_shrink: 0.05
+  # corners kept inside each detected box, beyond the grid budget; >= 0
+  object_features: 30
+  # distance between features inside boxes, px; >= 0
+  object_min_distance: 8.0
+  # inside boxes, corners down to this share of the image's Shi-Tomasi threshold; in (0, 1]
+  object_quality: 0.25
+  # features a majority needs at least; >= 1
+  min_votes: 3
+  # a feature in a box whose flow differs from the box's median flow by more than tolerance + relative * |median flow| is background, px; >= 0
+  object_flow_tolerance: 1.5
+  # see object_flow_tolerance; >= 0
+  object_flow_relative: 0.2
+  # new keyframe: median displacement of static features since the last keyframe, px; > 0
+  keyframe_parallax: 10.0
+  # new keyframe: features still tracked from the last keyframe / its features, below this; in [0, 1]
+  keyframe_tracked_ratio: 0.6
+  # new keyframe: time since the last one, s; > 0
+  keyframe_max_interval: 0.5
+  # motion state: relative std of the static-triangulated depth sequence above which an object moves; > 0
+  motion_threshold: 0.1
+  # motion state: minimum ray angle, rad; in [0, pi)
+  motion_min_parallax: 0.02
+  # motion state: features an object needs; >= 1
+  motion_min_features: 3
+  # motion state: keyframes used; >= 2
+  motion_window: 10
+  # stage times in the front-end thread's CPU time instead of wall clock (benchmarks)
+  cpu_stage_times: false
+
+# object tracker (system/object_tracker.hpp)
+objects:
+  # class size priors (KITTI tracking label means); height 0 disables a class
+  priors:
+    car:
+      # mean height, m (0: objects of this class are not tracked); >= 0
+      height: 1.52
+      # mean width, m; > 0
+      width: 1.62
+      # mean length, m; > 0
+      length: 3.91
+      # relative spread of the class's heights (scale prior sigma); > 0
+      sigma_scale: 0.081
+    van:
+      # mean height, m (0: objects of this class are not tracked); >= 0
+      height: 2.17
+      # mean width, m; > 0
+      width: 1.89
+      # mean length, m; > 0
+      length: 4.92
+      # relative spread of the class's heights (scale prior sigma); > 0
+      sigma_scale: 0.165
+    truck:
+      # mean height, m (0: objects of this class are not tracked); >= 0
+      height: 3.32
+      # mean width, m; > 0
+      width: 2.55
+      # mean length, m; > 0
+      length: 9.23
+      # relative spread of the class's heights (scale prior sigma); > 0
+      sigma_scale: 0.121
+    pedestrian:
+      # mean height, m (0: objects of this class are not tracked); >= 0
+      height: 1.74
+      # mean width, m; > 0
+      width: 0.63
+      # mean length, m; > 0
+      length: 0.78
+      # relative spread of the class's heights (scale prior sigma); > 0
+      sigma_scale: 0.084
+    cyclist:
+      # mean height, m (0: objects of this class are not tracked); >= 0
+      height: 1.74
+      # mean width, m; > 0
+      width: 0.6
+      # mean length, m; > 0
+      length: 1.74
+      # relative spread of the class's heights (scale prior sigma); > 0
+      sigma_scale: 0.068
+  # motion model: dynamics (velocity in N, Sigma = sigma_velocity^2 exp(|v| k_O)), constant_velocity (fixed Sigma = sigma_velocity^2), ctrv (constant turn rate, velocity in O)
+  model: dynamics
+  # object feature noise on the normalised plane (1 px at KITTI's 721.5377 px focal length); > 0
+  feature_sigma: 0.0013859289680913417
+  # Huber threshold of the object features, whitened units; > 0
+  huber: 2.0
+  # box edge noise on the normalised plane (2 px at 721.5377 px); > 0
+  box_sigma: 0.0027718579361826834
+  # constant-velocity step over one keyframe interval: position deviation from the prediction, m; > 0
+  sigma_position: 0.05
+  # the same for the yaw, rad; > 0
+  sigma_yaw: 0.01
+  # velocity change per keyframe at standstill [v_psi rad/s, v m/s x 3]; each > 0
+  sigma_velocity: [0.05, 0.5, 0.5, 0.05]
+  # dynamics model growth of sigma_velocity with speed, per m/s; each >= 0
+  k_O: [0.15, 0.1, 0.1, 0.0]
+  # a static object's position step, m; > 0
+  static_sigma_position: 0.01
+  # a static object's yaw step, rad; > 0
+  static_sigma_yaw: 0.002
+  # shape prior on each object point in O, m; > 0
+  point_prior_sigma: 1.5
+  # gauge prior on the first state's position until the first marginalisation, m; > 0
+  gauge_sigma_position: 2.0
+  # the same for the yaw, rad; > 0
+  gauge_sigma_yaw: 0.3
+  # consecutive keyframes with a box before an object is initialised; >= 2
+  init_views: 3
+  # speed below which an object counts as still, m/s; >= 0
+  still_speed: 0.7
+  # keyframes without an observation before an object is dropped; >= 0
+  max_missed: 3
+  # still keyframes before an object becomes static; >= 1
+  static_confirm: 3
+  # motion state classifier (object/motion_state.hpp)
+  motion_state:
+    # static when the median relative depth spread is below this; > 0
+    threshold: 0.05
+    # angle between the two rays of a pair, rad; in [0, pi)
+    min_parallax: 0.02
+    # depth in both cameras of a pair, m; > 0
+    min_depth: 0.5
+    # valid pairs per feature (a spread needs two depths); >= 2
+    min_pairs: 2
+    # features an object needs; >= 1
+    min_features: 3
+  # camera travel over the window below which the scale is held (unobservable), m; >= 0
+  min_baseline: 1.0
+  # the heading is re-set once from the estimated velocity when it is this fast, m/s; >= 0
+  align_speed: 2.0
+  # ... over this many states; >= 1
+  align_states: 5
+  # a static object's box off by more than this many sigmas ...; > 0
+  revive_gate: 5.0
+  # ... in this many keyframes in a row moves again; >= 1
+  revive_keyframes: 2
