@@ -183,13 +183,15 @@ class Estimator {
   using GnssResidual = imu::SplitNavState<gnss::GnssFactor<double>>;
   using PriorResidual = imu::SplitNavState<imu::NavStatePrior<double>>;
 
-  // A frame after a keyframe that is not one itself: its pose relative to the keyframe from the IMU (or
-  // the keyframe's pose repeated when it was skipped, with the reason).
+  // A frame after a keyframe that is not one itself: the IMU preintegrated from the keyframe, propagated
+  // from the keyframe's final state when it is released (or the keyframe's state repeated when the frame was
+  // skipped, with the reason). Not a fixed relative pose: the displacement v dt + g dt^2 / 2 depends on the
+  // keyframe's velocity and attitude, which the later solves still change (in INS/GNSS mode the yaw moves by
+  // degrees, and at 24 m/s a relative pose frozen at the first estimate put frames 0.9 s on 2-4 m off).
   struct Follower {
     int frame = 0;
     double t = 0;
-    SE3d T_KB;                                      // keyframe body to this frame's body
-    Eigen::Vector3d dv_N = Eigen::Vector3d::Zero();  // velocity change since the keyframe
+    std::optional<imu::Preintegration<double>> from_keyframe;
     std::string skipped;
   };
   struct Keyframe {
@@ -436,9 +438,8 @@ class Estimator {
       Follower follower;
       follower.frame = f.frame;
       follower.t = f.t;
-      follower.T_KB = SE3d(x_last.R, x_last.p).inverse() * SE3d(predicted.R, predicted.p);
-      follower.dv_N = predicted.v - x_last.v;
-      last.followers.push_back(follower);
+      follower.from_keyframe.emplace(std::move(pim));
+      last.followers.push_back(std::move(follower));
       return;
     }
     auto kf = std::make_unique<Keyframe>();
@@ -645,8 +646,9 @@ class Estimator {
       FrameEstimate f;
       f.frame = follower.frame;
       f.t = follower.t;
-      f.T_NB = e.T_NB * follower.T_KB;
-      f.v_N = x.v + follower.dv_N;
+      const NavState<double> xf = follower.from_keyframe ? follower.from_keyframe->predict(x, options_.gravity) : x;
+      f.T_NB = SE3d(xf.R, xf.p);
+      f.v_N = xf.v;
       f.estimated = follower.skipped.empty();
       f.reason = follower.skipped;
       finished_.push_back(f);
