@@ -61,6 +61,12 @@ seed_tum() {
       ($10 - $7) / (4 * w), ($3 - $9) / (4 * w), ($5 - $2) / (4 * w), w }' >"$work/seeds/fuzz_trajectory/tum-$1"
 }
 
+# The configuration's seeds: the documented defaults, whole, and the same with values overridden.
+seed fuzz_config "$root/config/default.yaml" 1000
+mkdir -p "$work/seeds/fuzz_config"
+printf 'estimator:\n  window_size: 7\n  gravity: [0, 0, -9.80665]\nobjects:\n  model: ctrv\n  priors: { car: { height: 1.6 } }\n' \
+  >"$work/seeds/fuzz_config/overrides.yaml"
+
 if [[ -x $sim_bin ]]; then
   # 30 frames with --bad-stretches 2: a duplicate and a backward time step in the 100 Hz records.
   "$sim_bin" --out "$work/sim" --frames 30 --bad-imu --bad-stretches 2 --quiet

@@ -166,8 +166,19 @@ TEST_CASE("every member of the option structs is configured") {
   }
   // PriorHeights is its class array alone.
   CHECK(sizeof(object::PriorHeights<double>) == object::kNumObjectClasses * sizeof(object::ClassPrior<double>));
-  // The counter itself: 24 members in EstimatorOptions, as the header lists them today.
-  CHECK(field_count<system::EstimatorOptions>() == 24);
+}
+
+TEST_CASE("field_count counts the members of an aggregate with the option structs' kinds of members") {
+  struct Probe {
+    int a = 1;
+    double b = 2, c = 3;
+    bool d = true;
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    SE3d f;
+    imu::ImuNoise<double> g;
+    system::ObjectMotionModel h = system::ObjectMotionModel::kCtrv;
+  };
+  CHECK(field_count<Probe>() == 8);
 }
 
 TEST_CASE("config/default.yaml holds exactly the struct defaults, documented") {
@@ -354,12 +365,24 @@ TEST_CASE("YAML syntax errors keep OpenCV's message and line") {
   CHECK(error_of("estimator:\n  window_size:\n  use_gnss: true\n").find("my.yaml:") == 0);
 }
 
+TEST_CASE("an indented top level is refused (OpenCV drops the keys after it, or hangs)") {
+  // fuzz_config finding: OpenCV 4.6's parser loops forever on this input (a timeout, not a crash).
+  CHECK(error_of("%YAML:1.\n s:5\nont-\n2") == "my.yaml:2: the first key is indented (the top level starts in column 1)");
+  // Read by OpenCV as {estimator: {...}} alone: the frontend section would be ignored without a word.
+  CHECK(error_of("# c\n\n estimator:\n   window_size: 3\nfrontend:\n  max_features: 1\n") ==
+        "my.yaml:3: the first key is indented (the top level starts in column 1)");
+}
+
 TEST_CASE("a file that is not YAML is an error, not a crash") {
   CHECK(error_of("just some words\n") == "my.yaml:1: Only collections as YAML streams are supported by this parser (YAML)");
   CHECK(error_of("<?xml version=\"1.0\"?>\n<opencv_storage><a>1</a></opencv_storage>\n").find("my.yaml:1: ") == 0);
   CHECK(error_of(std::string("\x89PNG\r\n\x1a\n\0\0\0", 11)) == "my.yaml:2: control character 0x1a (not a YAML text file)");
   CHECK(error_of("{\"estimator\": {\"window_size\": 3}}\n").find("my.yaml: unknown section '\"estimator\"'") == 0);
-  CHECK(error_of("estimator:\n  a: !!binary 12\n").find("my.yaml: ") == 0);
+  // Tags are refused before OpenCV sees them: its base64 decoder hangs on this one (fuzz_config finding).
+  CHECK(error_of("estimator:\n  a: !!binary 12\n") == "my.yaml:2: a YAML tag ('!'), not used in a configuration file");
+  CHECK(error_of("t: !!binary \xce\xce\xce\xce" "0x1p3\xce\xce\xce\xce)\xce\xce" "7pi\xff }\n") ==
+        "my.yaml:1: a YAML tag ('!'), not used in a configuration file");
+  CHECK(parse("objects:\n  model: \"ctrv\"  # no tags here!\n").ok());
   const std::string big(system::kMaxConfigBytes + 1, '#');
   CHECK(error_of(big) == "my.yaml: 1048577 bytes, more than a configuration file's 1048576");
 }

@@ -504,9 +504,25 @@ class Writer {
   int indent_ = 0;
 };
 
-// Checks OpenCV's parser does not see: control characters (a binary file) and integers beyond int, which
-// it truncates silently (99999999999 reads as 1215752191). Returns the problem with its line, or "".
+// Checks OpenCV's parser does not see: control characters (a binary file); integers beyond int, which it
+// truncates silently (99999999999 reads as 1215752191); an indented first key, after which OpenCV 4.6
+// drops the unindented keys that follow without a word (" a: 1\nb: 2" reads as {a: 1}), or loops forever
+// (" s: 5\nont-\n2", found by tests/fuzz/fuzz_config.cpp); tags. Returns the problem with its line, or "".
 inline std::string prescan(const std::string& file, const std::string& text) {
+  {
+    std::size_t line = 1, begin = 0;
+    while (begin < text.size()) {
+      std::size_t end = text.find('\n', begin);
+      if (end == std::string::npos) end = text.size();
+      const std::size_t first = text.find_first_not_of(" \t\r", begin);
+      if (first < end && text[first] != '#' && text[first] != '%' && text.compare(first, 3, "---") != 0) {
+        if (first > begin) return io::where(file, line) + "the first key is indented (the top level starts in column 1)";
+        break;
+      }
+      begin = end + 1;
+      ++line;
+    }
+  }
   std::size_t line = 1;
   bool quoted = false, comment = false;
   char quote = 0;
@@ -536,6 +552,9 @@ inline std::string prescan(const std::string& file, const std::string& text) {
       comment = true;
       continue;
     }
+    // Tags (!!binary, !!opencv-matrix) have no place in a configuration; OpenCV 4.6's base64 decoder
+    // loops forever on some (fuzz_config finding: "t: !!binary \xce\xce0x1p3)7pi\xff }").
+    if (c == '!') return io::where(file, line) + "a YAML tag ('!'), not used in a configuration file";
     // A run of digits that starts a token and is not part of a real or a word.
     if (c >= '0' && c <= '9' && (i == 0 || std::string(" \t:[{,+-").find(text[i - 1]) != std::string::npos)) {
       std::size_t j = i;

@@ -584,7 +584,7 @@ class ObjectTracker {
       const Eigen::Vector3d P(point.P_O[0], point.P_O[1], point.P_O[2]);
       if ((P.cwiseAbs().array() <= limit.array()).all()) continue;
       for (auto st = track.states.rbegin(); st != track.states.rend(); ++st) {
-        const auto f = std::find_if(st->features.begin(), st->features.end(), [&](const ObjectFeature& o) { return o.id == id; });
+        const auto f = std::find_if(st->features.begin(), st->features.end(), [&, feature_id = id](const ObjectFeature& o) { return o.id == feature_id; });
         if (f == st->features.end()) continue;
         const SE3d T_NC = camera_pose(st->body_pose);
         const Pose4d T_NO = pose_of(st->x);
