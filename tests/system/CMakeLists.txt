@@ -1,6 +1,7 @@
 dynavig_add_test(test_viw_problem SOURCES test_viw_problem.cpp LIBS dynavig::cholmod)
 dynavig_add_test(test_estimator SOURCES test_estimator.cpp LIBS dynavig::cholmod)
 dynavig_add_test(test_object_tracker SOURCES test_object_tracker.cpp)
+dynavig_add_test(test_ins_gnss_kitti SOURCES test_ins_gnss_kitti.cpp LIBS dynavig::cholmod)
 # report.png and the overlay frames are drawn with OpenCV.
 if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_test(test_report SOURCES test_report.cpp LIBS dynavig::vision)
