@@ -110,7 +110,8 @@ frontend:
   object_quality: 0.25
   # features a majority needs at least; >= 1
   min_votes: 3
-  # a feature in a box whose flow differs from the box's median flow by more than tolerance + relative * |median flow| is background, px; >= 0
+  # a feature in a box whose flow differs from the box's median flow by more than tolerance + relative *
+  # |median flow| is background, px; >= 0
   object_flow_tolerance: 1.5
   # see object_flow_tolerance; >= 0
   object_flow_relative: 0.2
@@ -180,7 +181,8 @@ objects:
       length: 1.74
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.068
-  # motion model: dynamics (velocity in N, Sigma = sigma_velocity^2 exp(|v| k_O)), constant_velocity (fixed Sigma = sigma_velocity^2), ctrv (constant turn rate, velocity in O)
+  # motion model: dynamics (velocity in N, Sigma = sigma_velocity^2 exp(|v| k_O)), constant_velocity (fixed
+  # Sigma = sigma_velocity^2), ctrv (constant turn rate, velocity in O)
   model: dynamics
   # object feature noise on the normalised plane (1 px at KITTI's 721.5377 px focal length); > 0
   feature_sigma: 0.0013859289680913417
@@ -190,7 +192,7 @@ objects:
   box_sigma: 0.0027718579361826834
   # constant-velocity step over one keyframe interval: position deviation from the prediction, m; > 0
   sigma_position: 0.05
-  # the same for the yaw, rad; > 0
+  # the same step's yaw deviation, rad; > 0
   sigma_yaw: 0.01
   # velocity change per keyframe at standstill [v_psi rad/s, v m/s x 3]; each > 0
   sigma_velocity: [0.05, 0.5, 0.5, 0.05]
@@ -204,7 +206,7 @@ objects:
   point_prior_sigma: 1.5
   # gauge prior on the first state's position until the first marginalisation, m; > 0
   gauge_sigma_position: 2.0
-  # the same for the yaw, rad; > 0
+  # gauge prior on the first state's yaw, rad; > 0
   gauge_sigma_yaw: 0.3
   # consecutive keyframes with a box before an object is initialised; >= 2
   init_views: 3
@@ -228,11 +230,13 @@ objects:
     min_features: 3
   # camera travel over the window below which the scale is held (unobservable), m; >= 0
   min_baseline: 1.0
-  # the heading is re-set once from the estimated velocity when it is this fast, m/s; >= 0
+  # the heading is re-set once from the estimated velocity when it is this fast over align_states states, m/s;
+  # >= 0
   align_speed: 2.0
-  # ... over this many states; >= 1
+  # states the speed must stay above align_speed for that; >= 1
   align_states: 5
-  # a static object's box off by more than this many sigmas ...; > 0
+  # a static object whose box is off by more than this many sigmas in revive_keyframes keyframes in a row
+  # moves again; > 0
   revive_gate: 5.0
-  # ... in this many keyframes in a row moves again; >= 1
+  # keyframes in a row for revive_gate; >= 1
   revive_keyframes: 2

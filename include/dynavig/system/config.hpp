@@ -224,7 +224,7 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("box_sigma", o.box_sigma, positive(), "box edge noise on the normalised plane (2 px at 721.5377 px)");
   v.value("sigma_position", o.sigma_position, positive(),
           "constant-velocity step over one keyframe interval: position deviation from the prediction, m");
-  v.value("sigma_yaw", o.sigma_yaw, positive(), "the same for the yaw, rad");
+  v.value("sigma_yaw", o.sigma_yaw, positive(), "the same step's yaw deviation, rad");
   v.value("sigma_velocity", o.sigma_velocity, positive(),
           "velocity change per keyframe at standstill [v_psi rad/s, v m/s x 3]");
   v.value("k_O", o.k_O, non_negative(), "dynamics model growth of sigma_velocity with speed, per m/s");
@@ -233,7 +233,7 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("point_prior_sigma", o.point_prior_sigma, positive(), "shape prior on each object point in O, m");
   v.value("gauge_sigma_position", o.gauge_sigma_position, positive(),
           "gauge prior on the first state's position until the first marginalisation, m");
-  v.value("gauge_sigma_yaw", o.gauge_sigma_yaw, positive(), "the same for the yaw, rad");
+  v.value("gauge_sigma_yaw", o.gauge_sigma_yaw, positive(), "gauge prior on the first state's yaw, rad");
   v.value("init_views", o.init_views, at_least(2), "consecutive keyframes with a box before an object is initialised");
   v.value("still_speed", o.still_speed, non_negative(), "speed below which an object counts as still, m/s");
   v.value("max_missed", o.max_missed, non_negative(), "keyframes without an observation before an object is dropped");
@@ -249,10 +249,13 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("min_baseline", o.min_baseline, non_negative(),
           "camera travel over the window below which the scale is held (unobservable), m");
   v.value("align_speed", o.align_speed, non_negative(),
-          "the heading is re-set once from the estimated velocity when it is this fast, m/s");
-  v.value("align_states", o.align_states, at_least(1), "... over this many states");
-  v.value("revive_gate", o.revive_gate, positive(), "a static object's box off by more than this many sigmas ...");
-  v.value("revive_keyframes", o.revive_keyframes, at_least(1), "... in this many keyframes in a row moves again");
+          "the heading is re-set once from the estimated velocity when it is this fast over align_states "
+          "states, m/s");
+  v.value("align_states", o.align_states, at_least(1), "states the speed must stay above align_speed for that");
+  v.value("revive_gate", o.revive_gate, positive(),
+          "a static object whose box is off by more than this many sigmas in revive_keyframes keyframes in a row "
+          "moves again");
+  v.value("revive_keyframes", o.revive_keyframes, at_least(1), "keyframes in a row for revive_gate");
 }
 
 template <typename V>
@@ -495,10 +498,20 @@ class Writer {
     if (s.find_first_of(".e") == std::string::npos) s += ".0";
     return s;
   }
+  // "# doc; range", wrapped at 110 columns.
   void comment(const char* doc, const std::string& range) {
     std::string c = doc;
     if (!range.empty()) c += (c.empty() ? "" : "; ") + range;
-    if (!c.empty()) line("# " + c);
+    std::istringstream words(c);
+    std::string word, current;
+    while (words >> word) {
+      if (!current.empty() && std::size_t(indent_) + current.size() + 1 + word.size() > 110) {
+        line(current);
+        current.clear();
+      }
+      current += (current.empty() ? "# " : " ") + word;
+    }
+    if (!current.empty()) line(current);
   }
   void line(const std::string& s) { text += std::string(std::size_t(indent_), ' ') + s + "\n"; }
   int indent_ = 0;
@@ -660,7 +673,7 @@ inline std::string config_text(SystemConfig config) {
 }
 
 // Writes config_text(config) to `path`; false with *error "FILE: problem" when it cannot.
-inline bool write_config(const std::string& path, const SystemConfig& config, std::string* error) {
+inline bool write_config(const std::string& path, const SystemConfig& config, std::string* error = nullptr) {
   std::ofstream out(path, std::ios::binary);
   out << config_text(config);
   out.flush();
