@@ -299,8 +299,8 @@ TEST_CASE("wrong types are errors") {
         "my.yaml: objects.model: expected one of dynamics, constant_velocity, ctrv, got 'kalman'");
   CHECK(error_of("objects:\n  model: 2\n") ==
         "my.yaml: objects.model: expected one of dynamics, constant_velocity, ctrv, got the integer 2");
-  CHECK(error_of("- 1\n- 2\n").find("my.yaml: expected a map of sections (estimator, frontend, objects) at the top "
-                                    "level, got a sequence") == 0);
+  CHECK(error_of("- 1\n- 2\n") == "my.yaml:1: the top level is a sequence, not a map of sections (estimator, frontend, objects)");
+  CHECK(error_of("[1, 2]\n") == "my.yaml:1: the top level is a sequence, not a map of sections (estimator, frontend, objects)");
 }
 
 TEST_CASE("sequences must have the member's length") {
@@ -368,6 +368,11 @@ TEST_CASE("YAML syntax errors keep OpenCV's message and line") {
 TEST_CASE("an indented top level is refused (OpenCV drops the keys after it, or hangs)") {
   // fuzz_config finding: OpenCV 4.6's parser loops forever on this input (a timeout, not a crash).
   CHECK(error_of("%YAML:1.\n s:5\nont-\n2") == "my.yaml:2: the first key is indented (the top level starts in column 1)");
+  // fuzz_config finding: a top-level sequence OpenCV loops on.
+  CHECK(error_of("----)\n----\n2") == "my.yaml:1: the top level is a sequence, not a map of sections (estimator, frontend, objects)");
+  // Document markers are fine.
+  CHECK(parse("---\nestimator: { window_size: 3 }\n").ok());
+  CHECK(parse("%YAML:1.0\n--- # c\nestimator: { window_size: 3 }\n").ok());
   // Read by OpenCV as {estimator: {...}} alone: the frontend section would be ignored without a word.
   CHECK(error_of("# c\n\n estimator:\n   window_size: 3\nfrontend:\n  max_features: 1\n") ==
         "my.yaml:3: the first key is indented (the top level starts in column 1)");

@@ -520,7 +520,8 @@ class Writer {
 // Checks OpenCV's parser does not see: control characters (a binary file); integers beyond int, which it
 // truncates silently (99999999999 reads as 1215752191); an indented first key, after which OpenCV 4.6
 // drops the unindented keys that follow without a word (" a: 1\nb: 2" reads as {a: 1}), or loops forever
-// (" s: 5\nont-\n2", found by tests/fuzz/fuzz_config.cpp); tags. Returns the problem with its line, or "".
+// (" s: 5\nont-\n2", found by tests/fuzz/fuzz_config.cpp); a top-level sequence, on which it can loop too
+// ("----)\n----\n2", the same); tags. Returns the problem with its line, or "".
 inline std::string prescan(const std::string& file, const std::string& text) {
   {
     std::size_t line = 1, begin = 0;
@@ -528,8 +529,13 @@ inline std::string prescan(const std::string& file, const std::string& text) {
       std::size_t end = text.find('\n', begin);
       if (end == std::string::npos) end = text.size();
       const std::size_t first = text.find_first_not_of(" \t\r", begin);
-      if (first < end && text[first] != '#' && text[first] != '%' && text.compare(first, 3, "---") != 0) {
+      const bool marker = first < end && text.compare(first, 3, "---") == 0 &&
+                          (first + 3 >= end || std::string(" \t\r#").find(text[first + 3]) != std::string::npos);
+      if (first < end && text[first] != '#' && text[first] != '%' && !marker) {
         if (first > begin) return io::where(file, line) + "the first key is indented (the top level starts in column 1)";
+        if (text[first] == '-' || text[first] == '[') {
+          return io::where(file, line) + "the top level is a sequence, not a map of sections (estimator, frontend, objects)";
+        }
         break;
       }
       begin = end + 1;
