@@ -147,16 +147,29 @@ inline Result<Trajectory> read_kitti_poses(const std::string& path) {
 }
 
 // Writers: "%.9f" (nanoseconds, nanometres, 1e-9 in unit quantities). Result value true on success.
+// One TUM line "t x y z qx qy qz qw" (w >= 0 of q and -q, as evo writes) and one KITTI line (the 3x4 of T,
+// row-major), each with its newline: writers that stream poses as they come use these too.
+inline std::string tum_line(double t, const SE3<double>& T) {
+  const Eigen::Vector3d& p = T.translation();
+  Eigen::Quaterniond q = T.so3().quaternion();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  const double v[8] = {t, p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w()};
+  std::string line;
+  for (int i = 0; i < 8; ++i) line += (i ? " " : "") + trajectory_detail::fmt(v[i]);
+  return line + '\n';
+}
+
+inline std::string kitti_line(const SE3<double>& T) {
+  const Eigen::Matrix4d M = T.matrix();
+  std::string line;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) line += (r || c ? " " : "") + trajectory_detail::fmt(M(r, c));
+  return line + '\n';
+}
+
 inline Result<bool> write_tum(const std::string& path, const Trajectory& traj) {
   std::string body;
-  for (std::size_t k = 0; k < traj.size(); ++k) {
-    const Eigen::Vector3d& p = traj.T_WC[k].translation();
-    Eigen::Quaterniond q = traj.T_WC[k].so3().quaternion();
-    if (q.w() < 0) q.coeffs() = -q.coeffs();  // one of q, -q: w >= 0, as evo writes
-    const double v[8] = {traj.t[k], p.x(), p.y(), p.z(), q.x(), q.y(), q.z(), q.w()};
-    for (int i = 0; i < 8; ++i) body += (i ? " " : "") + trajectory_detail::fmt(v[i]);
-    body += '\n';
-  }
+  for (std::size_t k = 0; k < traj.size(); ++k) body += tum_line(traj.t[k], traj.T_WC[k]);
   std::string err;
   if (!trajectory_detail::write_text(path, body, &err)) return Result<bool>::failure(err);
   return Result<bool>::success(true);
@@ -164,12 +177,7 @@ inline Result<bool> write_tum(const std::string& path, const Trajectory& traj) {
 
 inline Result<bool> write_kitti_poses(const std::string& path, const Trajectory& traj) {
   std::string body;
-  for (std::size_t k = 0; k < traj.size(); ++k) {
-    const Eigen::Matrix4d T = traj.T_WC[k].matrix();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) body += (r || c ? " " : "") + trajectory_detail::fmt(T(r, c));
-    body += '\n';
-  }
+  for (std::size_t k = 0; k < traj.size(); ++k) body += kitti_line(traj.T_WC[k]);
   std::string err;
   if (!trajectory_detail::write_text(path, body, &err)) return Result<bool>::failure(err);
   return Result<bool>::success(true);
