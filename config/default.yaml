@@ -57,6 +57,8 @@ estimator:
   init_sigma_accel_bias: 0.1
   # frames kept while waiting to initialise; older ones are reported as skipped; >= 1
   max_buffered_frames: 600
+  # objects in the ego's solve (true) or solved after it with the ego poses held (false)
+  joint_objects: false
 
 # vision front-end (frontend/frame.hpp)
 frontend:
@@ -116,9 +118,9 @@ frontend:
   # see object_flow_tolerance; >= 0
   object_flow_relative: 0.2
   # new keyframe: median displacement of static features since the last keyframe, px; > 0
-  keyframe_parallax: 10.0
+  keyframe_parallax: 40.0
   # new keyframe: features still tracked from the last keyframe / its features, below this; in [0, 1]
-  keyframe_tracked_ratio: 0.6
+  keyframe_tracked_ratio: 0.3
   # new keyframe: time since the last one, s; > 0
   keyframe_max_interval: 0.5
   # motion state: relative std of the static-triangulated depth sequence above which an object moves; > 0

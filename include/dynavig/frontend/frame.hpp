@@ -129,9 +129,12 @@ struct FrontendConfig {
   double object_flow_tolerance = 1.5;  // px: a feature in a box whose flow differs from the box's median flow
   double object_flow_relative = 0.2;   // by more than tolerance + relative * |median flow| is background
 
-  // Keyframes: a new one when any of these holds (always the first frame)
-  double keyframe_parallax = 10.0;     // px, median displacement of static features since the last keyframe
-  double keyframe_tracked_ratio = 0.6;  // features still tracked from the last keyframe / its features
+  // Keyframes: a new one when any of these holds (always the first frame). At 10 Hz and urban speeds
+  // 10 px and 0.6 made nearly every frame a keyframe, so the window of 10 spanned 1 s and one GNSS fix; on
+  // dynavig-sim urban (GNSS 0.05 m) 40 px and 0.3 gave a keyframe every ~0.35 s and camera ATE 0.027 m
+  // against 0.060 m, RPE_R 0.032 against 0.10 deg/frame (bench/RESULTS.md).
+  double keyframe_parallax = 40.0;     // px, median displacement of static features since the last keyframe
+  double keyframe_tracked_ratio = 0.3;  // features still tracked from the last keyframe / its features
   double keyframe_max_interval = 0.5;   // s since the last keyframe
 
   // Motion state (object/motion_state.hpp) over the keyframes with a camera pose (set_camera_pose)

@@ -22,8 +22,14 @@
 // their later observations, counting those twice); dropping loses one keyframe's view of points that later
 // keyframes still see, and keeps the prior consistent and small (15 dims per neighbouring state).
 
+// Objects (optional, system/object_tracker.hpp): with ObjectTrackerOptions given, every keyframe's object
+// observations go to an ObjectTracker, solved after the ego with the ego poses held (or, with
+// joint_objects, in the ego's problem: object features then constrain the ego poses too, the paper's joint
+// estimation); static objects' points become map points with their observations, and an object that
+// starts moving again takes its features back.
+//
 // Outputs are fixed-lag: a frame's estimate is final when its keyframe leaves the window (or at finish()),
-// non-keyframes keep their IMU-propagated pose relative to the keyframe before them. latest() gives the
+// non-keyframes are predicted with the IMU from their keyframe's final state. latest() gives the
 // current filter-like estimate for online use.
 
 #include <Eigen/Geometry>
@@ -50,6 +56,7 @@
 #include "dynavig/imu/split_nav_state.hpp"
 #include "dynavig/solver/marginalization.hpp"
 #include "dynavig/solver/solver.hpp"
+#include "dynavig/system/object_tracker.hpp"
 
 namespace dynavig::system {
 
@@ -78,6 +85,11 @@ struct EstimatorOptions {
   double init_sigma_roll_pitch = 0.005, init_sigma_yaw = 0.005, init_sigma_velocity = 0.05;  // minima
   double init_sigma_gyro_bias = 0.005, init_sigma_accel_bias = 0.1;
   int max_buffered_frames = 600;
+  // Objects in the ego's solve (the paper's joint estimation) or solved after it with the ego poses held.
+  // Held by default: objects initialised from the prior height carry metre-level depth errors that, joint,
+  // pull the ego (on dynavig-sim urban, with a keyframe every frame, the joint camera ATE was 0.099 m
+  // against 0.061 m without objects).
+  bool joint_objects = false;
 };
 
 struct FeatureMeasurement {
@@ -97,6 +109,7 @@ struct FrameMeasurement {
   bool keyframe = true;                       // frames with GNSS are always keyframes
   std::vector<FeatureMeasurement> features;   // static features only
   std::optional<GnssMeasurement> gnss;
+  std::vector<ObjectObservation> objects;     // used on keyframes, when objects are tracked
 };
 
 struct FrameEstimate {
@@ -123,7 +136,10 @@ struct EstimatorStats {
 
 class Estimator {
  public:
-  explicit Estimator(const EstimatorOptions& options) : options_(options) {}
+  explicit Estimator(const EstimatorOptions& options, const std::optional<ObjectTrackerOptions>& objects = std::nullopt)
+      : options_(options) {
+    if (objects && options.use_vision) tracker_.emplace(*objects, options.T_BC);
+  }
 
   // IMU samples in time order (repaired upstream; a sample not later than the previous is ignored).
   void add_imu(const imu::ImuSample<double>& sample) {
@@ -165,6 +181,11 @@ class Estimator {
     }
     while (!window_.empty()) release_oldest();
   }
+
+  // Object states that left the window (empty without object tracking), in order of leaving.
+  std::vector<ObjectEstimate> take_object_estimates() { return tracker_ ? tracker_->take_finished() : std::vector<ObjectEstimate>(); }
+  // The tracker, when objects are tracked (for the current estimates and motion states).
+  const ObjectTracker* objects() const { return tracker_ ? &*tracker_ : nullptr; }
 
   bool initialized() const { return initialized_; }
   // The newest state (keyframe or propagated frame); identity before initialisation.
@@ -412,6 +433,7 @@ class Estimator {
     if (options_.use_vision) kf->features = f.features;
     window_.push_back(std::move(kf));
     ++stats_.keyframes;
+    if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
     optimize();
   }
 
@@ -459,6 +481,7 @@ class Estimator {
     }
     window_.push_back(std::move(kf));
     ++stats_.keyframes;
+    if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
     triangulate_new();
     remove_outliers();  // new views of known points that do not fit (behind the camera, moved) stay out
     optimize();
@@ -559,6 +582,7 @@ class Estimator {
     const auto t0 = std::chrono::steady_clock::now();
     solver::Problem<double> problem;
     build(problem, false);
+    if (tracker_ && options_.joint_objects) tracker_->add_to_problem(problem);
     solver::SolverOptions sopt;
     sopt.max_iterations = options_.max_iterations;
     sopt.num_threads = options_.num_threads;
@@ -573,6 +597,20 @@ class Estimator {
     if (!summary.converged() && summary.termination != solver::Termination::kMaxIterations) ++stats_.failed_solves;
     stats_.last_cost = summary.final_cost;
     stats_.last_iterations = summary.iterations;
+    if (tracker_) {
+      if (!options_.joint_objects) {
+        // The objects given the ego poses just solved (held constant).
+        solver::Problem<double> objects;
+        tracker_->add_to_problem(objects);
+        for (const auto& kf : window_) {
+          const int id = objects.block_id(kf->pose.data());
+          if (id >= 0) objects.set_constant(id);
+        }
+        solver.solve(objects, sopt);
+      }
+      tracker_->update();
+      take_object_points();
+    }
     remove_outliers();
     latest_ = state_of(*window_.back());
     stats_.last_solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -636,8 +674,39 @@ class Estimator {
     return s;
   }
 
-  // Emits the oldest keyframe and its followers as final estimates and removes it.
+  // Static objects' triangulated points join the map with their observations (as pixels); the features of an object
+  // that moves again leave it.
+  void take_object_points() {
+    for (const MapPointHandoff& h : tracker_->take_map_points()) {
+      // A point placed from the object's estimate (too little parallax to triangulate) would leave its
+      // 3x3 block near singular: the solve would fail (it did, on dynavig-sim urban) rather than improve.
+      if (!h.triangulated) continue;
+      Landmark& l = landmarks_[h.feature_id];
+      l.P = {h.P_N.x(), h.P_N.y(), h.P_N.z()};
+      l.triangulated = true;
+      for (const auto& [frame, xy] : h.observations) {
+        for (auto& kf : window_) {
+          if (kf->frame != frame) continue;
+          const bool known = std::any_of(kf->features.begin(), kf->features.end(),
+                                         [&](const FeatureMeasurement& f) { return f.id == h.feature_id; });
+          const Eigen::Vector2d pixel(options_.camera.fx * xy.x() + options_.camera.cx, options_.camera.fy * xy.y() + options_.camera.cy);
+          if (!known) kf->features.push_back({h.feature_id, pixel});
+        }
+      }
+    }
+    const auto revoked = tracker_->take_revoked_features();
+    if (revoked.empty()) return;
+    const std::unordered_set<std::int64_t> ids(revoked.begin(), revoked.end());
+    for (auto& kf : window_) {
+      auto& fs = kf->features;
+      fs.erase(std::remove_if(fs.begin(), fs.end(), [&](const FeatureMeasurement& f) { return ids.count(f.id) > 0; }), fs.end());
+    }
+    for (const std::int64_t id : revoked) landmarks_.erase(id);
+  }
+
+  // Emits the oldest keyframe and its followers as final estimates and removes it (and its object states).
   void release_oldest() {
+    if (tracker_) tracker_->remove_oldest_keyframe();
     const Keyframe& kf = *window_.front();
     const NavState<double> x = state_of(kf);
     const FrameEstimate e = estimate(kf.frame, kf.t, x, "");
@@ -671,6 +740,7 @@ class Estimator {
   NavState<double> latest_;
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
+  std::optional<ObjectTracker> tracker_;
 };
 
 }  // namespace dynavig::system
