@@ -7,3 +7,6 @@ target_link_libraries(dynavig-sim PRIVATE dynavig::vision CLI11::CLI11 nlohmann_
 
 add_executable(dynavig-bal dynavig-bal.cpp)
 target_link_libraries(dynavig-bal PRIVATE dynavig::cholmod CLI11::CLI11 nlohmann_json::nlohmann_json dynavig_warnings)
+
+add_executable(dynavig-replay dynavig-replay.cpp)
+target_link_libraries(dynavig-replay PRIVATE dynavig::vision CLI11::CLI11 nlohmann_json::nlohmann_json dynavig_warnings)

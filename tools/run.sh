@@ -12,18 +12,7 @@ mkdir -p "$out_dir"
 
 # The embedded default: a synthetic urban sequence in KITTI's layout, written by dynavig-sim.
 sim_dir=$out_dir/sim
-if [[ -x $bin/dynavig-sim ]]; then
-  "$bin/dynavig-sim" --out "$sim_dir" --seq 0000 --scenario urban --seed 1 --frames 100
-  echo "run: synthetic sequence 0000 (KITTI layout) in $sim_dir"
-fi
-if [[ -x $bin/dynavig-replay ]]; then
-  "$bin/dynavig-replay" --data "$sim_dir" --raw "$sim_dir/raw/0000" --seq 0000 --out "$out_dir/replay"
-  echo "run: outputs in $out_dir/replay"
-  exit 0
-fi
-
-# Until the replay exists (issue 8), run what does exist and say so.
-echo "run: dynavig-replay is not built yet (issue 8); running the solver on DynaVIG-shaped windows instead:"
-"$bin/dynavig-bench-solver" --benchmark_filter='Window10/' --benchmark_out="$out_dir/bench-solver.json" \
-  --benchmark_out_format=json
-echo "run: solver benchmark (Window10, DynaVIG vs Ceres) in $out_dir/bench-solver.json"
+"$bin/dynavig-sim" --out "$sim_dir" --seq 0000 --scenario urban --seed 1 --frames 100
+echo "run: synthetic sequence 0000 (KITTI layout) in $sim_dir"
+"$bin/dynavig-replay" --data "$sim_dir" --raw "$sim_dir/raw/0000" --seq 0000 --out "$out_dir/replay"
+echo "run: replay outputs in $out_dir/replay (camera.tum, camera.kitti, objects/, gt/, metrics.json, report.png)"

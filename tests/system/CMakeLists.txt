@@ -11,3 +11,8 @@ if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_test(test_config SOURCES test_config.cpp LIBS dynavig::vision)
   target_compile_definitions(test_config PRIVATE DYNAVIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+# The replay end to end on sequences dynavig-sim writes (front-end, estimator, objects, outputs).
+if(DYNAVIG_HAVE_OPENCV)
+  find_package(nlohmann_json 3 REQUIRED)
+  dynavig_add_test(test_replay SOURCES test_replay.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
+endif()
