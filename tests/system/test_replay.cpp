@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <string>
 
@@ -133,6 +134,70 @@ TEST_CASE("replay of dynavig-sim urban: outputs, accuracy, ablations") {
     CHECK(ins.result.estimated == 100);
     // Without vision the fixes alone hold the position: the ATE stays below one fix's 3-D error.
     CHECK(ins.result.ate_rmse_m < 0.122);
+  }
+}
+
+TEST_CASE("replay: GNSS outage, missing images, frame times matched from the raw records") {
+  const Sequence& s = urban();
+  namespace fs = std::filesystem;
+
+  SUBCASE("a 5 s GNSS outage degrades towards VIO and recovers") {
+    // Half the run without fixes: the error may grow like the VIO run's, but not beyond it (0.200 m over the
+    // whole run), and every frame is still estimated.
+    system::ReplayOptions o;
+    o.data_dir = s.data, o.raw_dir = s.data + "/raw/0000", o.out_dir = s.dir.path("outage"), o.gnss_sigma = 0.05;
+    o.gnss_outages = {{3.0, 8.0}};
+    const auto in = system::load_replay_input(o);
+    REQUIRE_MESSAGE(in.ok(), in.error);
+    const auto r = system::run_replay(o, in.value);
+    REQUIRE_MESSAGE(r.ok(), r.error);
+    MESSAGE("outage 3-8 s: ATE " << r.value.ate_rmse_m << " m, " << in.value.gnss.size() << " fixes");
+    for (const auto& f : in.value.gnss) {
+      const double t = f.t - in.value.frame_times.front();
+      CHECK_MESSAGE((t < 3.0 || t >= 8.0), "a fix at " << t << " s, inside the outage");
+    }
+    CHECK(r.value.estimated == 100);
+    CHECK(r.value.ate_rmse_m < 0.200);
+  }
+
+  SUBCASE("missing and corrupt images give frames without features, not a stop") {
+    const std::string data = s.dir.path("holes");
+    fs::copy(s.data, data, fs::copy_options::recursive);
+    for (int k = 40; k < 45; ++k) fs::remove(data + "/image_02/0000/0000" + std::to_string(k) + ".png");
+    std::ofstream(data + "/image_02/0000/000050.png") << "not a png";
+    system::ReplayOptions o;
+    o.data_dir = data, o.raw_dir = data + "/raw/0000", o.out_dir = s.dir.path("holes_out"), o.gnss_sigma = 0.05;
+    const auto in = system::load_replay_input(o);
+    REQUIRE_MESSAGE(in.ok(), in.error);
+    const auto r = system::run_replay(o, in.value);
+    REQUIRE_MESSAGE(r.ok(), r.error);
+    MESSAGE("6 bad images: ATE " << r.value.ate_rmse_m << " m");
+    REQUIRE(r.value.frames.size() == 100);
+    bool warned = false;
+    for (const auto& w : r.value.warnings) warned = warned || w.find("6 frame(s): missing or unreadable image") != std::string::npos;
+    CHECK(warned);
+    // IMU and GNSS carry the frames without vision (the INS/GNSS run's ATE is 0.043 m): the bound stays 0.10 m.
+    CHECK(r.value.ate_rmse_m < 0.10);
+  }
+
+  SUBCASE("without image timestamps, frame times come from the raw oxts records") {
+    const std::string data = s.dir.path("untimed");
+    fs::create_directories(data + "/raw");
+    fs::copy(s.data + "/calib", data + "/calib", fs::copy_options::recursive);
+    fs::copy(s.data + "/oxts", data + "/oxts", fs::copy_options::recursive);
+    fs::copy(s.data + "/raw/0000/oxts", data + "/raw/oxts", fs::copy_options::recursive);
+    system::ReplayOptions timed, untimed;
+    timed.data_dir = s.data, timed.raw_dir = s.data + "/raw/0000", timed.detections = "none";
+    untimed.data_dir = data, untimed.raw_dir = data + "/raw", untimed.detections = "none";
+    const auto a = system::load_replay_input(timed);
+    const auto b = system::load_replay_input(untimed);
+    REQUIRE_MESSAGE(a.ok(), a.error);
+    REQUIRE_MESSAGE(b.ok(), b.error);
+    REQUIRE(a.value.frame_times.size() == b.value.frame_times.size());
+    // Raw records are 0.01 s apart: the matched record is the nearest, within half a period.
+    for (std::size_t k = 0; k < a.value.frame_times.size(); ++k)
+      CHECK(std::abs(a.value.frame_times[k] - b.value.frame_times[k]) <= 0.005 + 1e-6);
+    CHECK(b.value.raw_times);
   }
 }
 
