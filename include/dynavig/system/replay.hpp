@@ -34,6 +34,7 @@
 #include <algorithm>
 #include <chrono>
 #include <condition_variable>
+#include <deque>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -290,7 +291,6 @@ inline io::Result<ReplayInput> load_replay_input(const ReplayOptions& o) {
     in.detections = table.value;
   }
   const Eigen::Matrix4d T_B_C0 = in.calib.T_C0_B().inverse();
-  const object::PriorHeights<double> priors;
   for (const auto& l : in.labels) {
     if (l.type == "DontCare" || l.track < 0 || std::size_t(l.frame) >= frames) continue;
     const object::ObjectClass cls = object::object_class_from_name(l.type.c_str());
