@@ -1,7 +1,7 @@
 // dynavig-replay: a KITTI tracking sequence (real, or written by dynavig-sim) through the front-end and the
 // estimator (issue 8; include/dynavig/system/replay.hpp for inputs, threads and outputs).
 //
-//   dynavig-replay --data DIR --seq SSSS [--raw DIR] [--out DIR] [--detections labels|none|FILE|yolo:MODEL]
+//   dynavig-replay --data DIR --seq SSSS [--raw DIR] [--out DIR] [--detections labels|none|FILE|rrc:DIR|yolo:MODEL]
 //                  [--gnss-sigma M] [--gnss-rate HZ] [--seed N] [--mode full|no-objects|vio|ins-gnss]
 //                  [--gnss-outage BEGIN,END ...] [--config FILE] [--overlay] [--max-frames N] [--quiet]
 //
@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   app.add_option("--seq", o.seq, "sequence, four digits")->required();
   app.add_option("--raw", o.raw_dir, "KITTI raw drive folder (oxts/data/, oxts/timestamps.txt, image_02/timestamps.txt)");
   app.add_option("--out", o.out_dir, "output folder")->capture_default_str();
-  app.add_option("--detections", o.detections, "labels, none, a KITTI tracking results file, or yolo:MODEL.onnx")->capture_default_str();
+  app.add_option("--detections", o.detections, "labels, none, a KITTI tracking results file, rrc:DIR (DIR/<Class>/SSSS.txt boxes frame,x1,y1,x2,y2,score), or yolo:MODEL.onnx")->capture_default_str();
   app.add_option("--gnss-sigma", o.gnss_sigma, "simulated GNSS: horizontal sigma, m (vertical: twice it)")->capture_default_str();
   app.add_option("--gnss-rate", o.gnss_rate, "simulated GNSS: rate, Hz")->capture_default_str();
   app.add_option("--seed", o.seed, "simulated GNSS: seed of its noise")->capture_default_str();

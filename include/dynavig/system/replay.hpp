@@ -90,7 +90,7 @@ inline bool parse_replay_mode(const std::string& s, ReplayMode* m) {
 
 struct ReplayOptions {
   std::string data_dir, seq = "0000", raw_dir, out_dir;
-  std::string detections = "labels";  // labels | none | FILE (KITTI tracking results) | yolo:MODEL
+  std::string detections = "labels";  // labels | none | FILE (KITTI tracking results) | rrc:DIR | yolo:MODEL
   // Simulated GNSS: horizontal sigma (vertical twice it: VDOP > HDOP), rate, seed, outages [begin, end) in
   // seconds after the first frame.
   double gnss_sigma = 0.5;
@@ -285,6 +285,18 @@ inline io::Result<ReplayInput> load_replay_input(const ReplayOptions& o) {
   if (o.detections == "labels") {
     if (!exists(labels_path)) return R::failure(labels_path + ":0: --detections labels needs this file");
     in.detections = frontend::detections_from_labels(in.labels);
+  } else if (o.detections.rfind("rrc:", 0) == 0) {
+    // RRC layout (../shared/data/kitti/tracking/detections/rrc): one folder per class, SSSS.txt in each.
+    std::vector<std::pair<std::string, std::string>> class_files;
+    const std::string root = o.detections.substr(4);
+    for (const char* type : {"Car", "Pedestrian", "Cyclist", "Van", "Truck"}) {
+      const std::string path = root + "/" + type + "/" + o.seq + ".txt";
+      if (exists(path)) class_files.emplace_back(type, path);
+    }
+    if (class_files.empty()) return R::failure(root + ":0: no <Class>/" + o.seq + ".txt under this RRC folder");
+    const auto table = frontend::read_rrc_table(class_files);
+    if (!table) return R::failure(table.error);
+    in.detections = table.value;
   } else if (o.detections != "none" && o.detections.rfind("yolo:", 0) != 0) {
     const auto table = frontend::read_results_detections(o.detections);
     if (!table) return R::failure(table.error);

@@ -1,0 +1,141 @@
+#!/usr/bin/env python3
+"""Writes docs/RESULTS.md from the outputs of tools/kitti_replicas.sh (standard library only).
+
+    kitti_results.py OUT_DIR RESULTS.md GNSS_SIGMA
+
+OUT_DIR holds labels/SSSS/metrics.json, rrc/SSSS/metrics.json (dynavig-replay) and orbslam3/SSSS.json
+(dynavig-eval on the ORB-SLAM3 stereo trajectory)."""
+import datetime
+import json
+import os
+import statistics
+import subprocess
+import sys
+
+# The paper's table (Jin et al., KITTI tracking, means over its sequences and objects).
+PAPER_CAMERA = {"ate": 0.066, "rpe_t": 0.028, "rpe_r": 0.048}
+PAPER_OBJECT = {"ate": 0.170, "rpe_t": 0.350, "rpe_r": 0.352, "scale": 17.26}
+PAPER_OBJECTS = [("0003", 1), ("0005", 31), ("0011", 0), ("0011", 35), ("0018", 2), ("0018", 3)]
+
+
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def fmt(x, digits=3):
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def mean(values):
+    values = [v for v in values if v is not None]
+    return statistics.fmean(values) if values else None
+
+
+def main():
+    out, results, sigma = sys.argv[1], sys.argv[2], sys.argv[3]
+    seqs = sorted(s for s in os.listdir(os.path.join(out, "labels")) if os.path.isfile(os.path.join(out, "labels", s, "metrics.json")))
+    runs = {det: {s: load(os.path.join(out, det, s, "metrics.json")) for s in seqs} for det in ("labels", "rrc")}
+    peer = {s: load(os.path.join(out, "orbslam3", s + ".json")) for s in seqs}
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        commit = subprocess.run(["git", "-C", root, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = "unknown"
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+    L = []
+    L.append("# DynaVIG on KITTI replicas, beside the paper and ORB-SLAM3\n")
+    L.append(f"Generated {now} at commit {commit} by `tools/kitti_replicas.sh` (this file is its output; rerun it to refresh).\n")
+    L.append("**The images are rendered.** Each sequence is a replica written by `dynavig-sim --from-kitti`: the real "
+             "KITTI trajectory (oxts), frame times, calibration and object tracks (label_02), with images rendered by "
+             "the project's simulator and a 100 Hz IMU synthesised from the trajectory (tactical-grade noise, "
+             "docs/sim.md); KITTI's image sequences are not available here. So the camera and object figures measure "
+             "the estimator on real motion and real object tracks, not on real imagery: they are not a like-for-like "
+             "comparison with the paper, which ran on KITTI's images. ORB-SLAM3 stereo ran on the real images "
+             "(`peers/orbslam3-stereo`), evaluated here with `dynavig-eval` in the same way.\n")
+    L.append(f"GNSS is simulated from the ground truth at 1 Hz, sigma {sigma} m horizontal, {2 * float(sigma):g} m vertical "
+             "(the paper also simulates GNSS from the ground truth). Camera: ATE after SE(3) alignment, RPE per frame "
+             "(delta 1 frame), as `dynavig-eval --align se3 --delta 1 --unit frame`. Objects: centre track in N, ATE "
+             "(no alignment), RPE per metre, scale error |s - s_true| / s_true at the end of the track. Detections: "
+             "`labels` uses label_02's boxes; `rrc` the real RRC detector's boxes (Car, Pedestrian), with its misses "
+             "and false positives; object identities are the label tracks matched by box overlap (IoU >= 0.5).\n")
+
+    L.append("## Camera\n")
+    L.append("| sequence | frames | labels ATE (m) | RPE_t (m/f) | RPE_R (deg/f) | rrc ATE (m) | RPE_t (m/f) | RPE_R (deg/f) | ORB-SLAM3 stereo ATE (m) | RPE_t (m/f) | RPE_R (deg/f) |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    cols = {k: [] for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")}
+    for s in seqs:
+        lab, rrc, p = runs["labels"][s], runs["rrc"][s], peer[s]
+        row = [s, str(lab["frames"])]
+        for key, m in (("l", lab), ("r", rrc)):
+            c = m["camera"] if m else {}
+            vals = [c.get("ate_rmse_m"), c.get("rpe_t_m_per_frame"), c.get("rpe_r_deg_per_frame")]
+            for suffix, v in zip("atr", vals):
+                cols[key + suffix].append(v)
+            row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
+        vals = [p["ate"]["rmse"], p["rpe"]["trans_rmse"], p["rpe"]["rot_rmse_deg"]] if p else [None] * 3
+        for suffix, v in zip("atr", vals):
+            cols["p" + suffix].append(v)
+        row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
+        L.append("| " + " | ".join(row) + " |")
+    L.append("| **mean** | | " + " | ".join(
+        fmt(mean(cols[k]), 3 if k[1] == "a" else 4) for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")) + " |")
+    L.append(f"| paper (DynaVIG, real images) | | {PAPER_CAMERA['ate']:.3f} | {PAPER_CAMERA['rpe_t']:.4f} | {PAPER_CAMERA['rpe_r']:.4f} | | | | | | |\n")
+
+    L.append("## The paper's objects\n")
+    L.append("| object | labels ATE (m) | RPE_t (m/m) | RPE_R (deg/m) | scale error (%) | rrc ATE (m) | RPE_t (m/m) | RPE_R (deg/m) | scale error (%) |")
+    L.append("|---|---|---|---|---|---|---|---|---|")
+    ocols = {k: [] for k in ("la", "lt", "lr", "ls", "ra", "rt", "rr", "rs")}
+    for seq, track in PAPER_OBJECTS:
+        row = [f"{seq[2:]}-{track}"]
+        for key in ("labels", "rrc"):
+            m = runs[key].get(seq)
+            ob = None
+            if m:
+                ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None)
+            vals = [ob.get("ate_rmse_m"), ob.get("rpe_t_m_per_m"), ob.get("rpe_r_deg_per_m"),
+                    None if ob.get("scale_error") is None else 100 * ob["scale_error"]] if ob else [None] * 4
+            for suffix, v in zip("atrs", vals):
+                ocols[key[0] + suffix].append(v)
+            row += [fmt(vals[0]), fmt(vals[1]), fmt(vals[2]), fmt(vals[3], 2)]
+            if m is None:
+                row[-4:] = ["(not run)"] + ["-"] * 3
+            elif ob is None:
+                row[-4:] = ["(not tracked)"] + ["-"] * 3
+        L.append("| " + " | ".join(row) + " |")
+    L.append("| **mean** | " + " | ".join(
+        fmt(mean(ocols[k]), 2 if k[1] == "s" else 3) for k in ("la", "lt", "lr", "ls", "ra", "rt", "rr", "rs")) + " |")
+    L.append(f"| paper (real images) | {PAPER_OBJECT['ate']:.3f} | {PAPER_OBJECT['rpe_t']:.3f} | {PAPER_OBJECT['rpe_r']:.3f} | {PAPER_OBJECT['scale']:.2f} | | | | |\n")
+
+    L.append("## All tracked objects (labels detections)\n")
+    L.append("Medians over every object with metrics; RPE needs a path of at least a few metres.\n")
+    L.append("| sequence | objects | median ATE (m) | median RPE_t (m/m) | median RPE_R (deg/m) | median scale error (%) |")
+    L.append("|---|---|---|---|---|---|")
+    for s in seqs:
+        obs = list(runs["labels"][s]["objects"].values())
+        def med(key, factor=1.0):
+            v = [o[key] * factor for o in obs if o.get(key) is not None]
+            return statistics.median(v) if v else None
+        L.append(f"| {s} | {len(obs)} | {fmt(med('ate_rmse_m'))} | {fmt(med('rpe_t_m_per_m'))} | {fmt(med('rpe_r_deg_per_m'))} | {fmt(med('scale_error', 100), 2)} |")
+    L.append("")
+
+    L.append("## Speed and health (labels detections)\n")
+    L.append("| sequence | real-time factor | front-end ms/frame | back-end ms/keyframe | skipped frames | failed solves | warnings |")
+    L.append("|---|---|---|---|---|---|---|")
+    for s in seqs:
+        m = runs["labels"][s]
+        L.append(f"| {s} | {m['real_time_factor']:.1f} | {m['timing_ms']['frontend']:.1f} | {m['timing_ms']['backend_keyframe']:.1f} | "
+                 f"{len(m['skipped_frames'])} | {m['estimator']['failed_solves']} | {len(m['warnings'])} |")
+    L.append("\nTimes are wall clock on the machine that ran the script, with whatever else it was running; see "
+             "bench/RESULTS.md for benchmarks.\n")
+    with open(results, "w") as f:
+        f.write("\n".join(L))
+    print(f"kitti_results: wrote {results} ({len(seqs)} sequences)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
