@@ -78,6 +78,7 @@ int main(int argc, char** argv) {
   app.add_option("--frames", o.frames, "number of frames (default: the scenario's duration)");
   app.add_flag("--bad-imu", o.bad_imu, "inject KITTI-like bad IMU stretches (duplicates, time-stamp errors, gaps)");
   app.add_option("--bad-stretches", o.bad_stretches, "how many bad stretches with --bad-imu")->capture_default_str();
+  app.add_option("--stop-seconds", o.stop_seconds, "stop-and-go: how long the ego stands, s")->capture_default_str();
   app.add_option("--gyro-noise", o.noise.gyro_noise_density, "gyro noise density, rad/s/sqrt(Hz)")->capture_default_str();
   app.add_option("--accel-noise", o.noise.accel_noise_density, "accelerometer noise density, m/s^2/sqrt(Hz)")->capture_default_str();
   app.add_option("--gyro-bias-rw", o.noise.gyro_bias_random_walk, "gyro bias random walk, rad/s^2/sqrt(Hz)")->capture_default_str();

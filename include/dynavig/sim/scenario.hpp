@@ -81,7 +81,8 @@ inline Route crossing_route(const Route& road, double s, double l_from, double l
 }  // namespace detail
 
 // Builds the named scenario, valid for trajectory times [0, t_max]. Returns false for an unknown name.
-inline bool make_scenario(const std::string& name, unsigned seed, double t_max, Scenario& sc) {
+// `stop_seconds`: how long stop-and-go stands (from 8 s on; 8 s by default); other scenarios ignore it.
+inline bool make_scenario(const std::string& name, unsigned seed, double t_max, Scenario& sc, double stop_seconds = 8.0) {
   using detail::make_object;
   std::mt19937_64 rng(seed * 7919ULL + 17ULL);
   std::uniform_int_distribution<unsigned> colour(0, 1u << 30);
@@ -114,11 +115,11 @@ inline bool make_scenario(const std::string& name, unsigned seed, double t_max, 
     yaw_rate.pulse(17.5, 1.5, 0.25 * kPi / 0.3 - 1.5, 0.3);
     sc.terrain.amplitude = 1.5, sc.terrain.s0 = 60.0, sc.terrain.length = 25.0;
   } else if (name == "stop-and-go") {
-    // Brakes to a standstill behind a stopping car, stands for 8 s (pedestrians cross), drives on.
-    sc.default_duration = 30.0;
+    // Brakes to a standstill behind a stopping car, stands for stop_seconds (pedestrians cross), drives on.
+    sc.default_duration = 22.0 + stop_seconds;
     speed = Profile(7.0);
-    speed.ramp(4.0, 4.0, -7.0).ramp(16.0, 5.0, 6.0);
-    yaw_rate.pulse(24.0, 2.0, 1.0, 0.06);
+    speed.ramp(4.0, 4.0, -7.0).ramp(8.0 + stop_seconds, 5.0, 6.0);
+    yaw_rate.pulse(16.0 + stop_seconds, 2.0, 1.0, 0.06);
   } else if (name == "stationary") {
     // The ego never moves: traffic passes both ways, pedestrians walk.
     sc.default_duration = 20.0;

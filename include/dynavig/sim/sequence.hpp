@@ -53,6 +53,7 @@ struct SimOptions {
   double image_noise = 0.0;  // standard deviation of additive pixel noise (grey levels)
   double exposure_change = 0.0;  // relative amplitude of a slow gain change: g(t) = 1 + a sin(2 pi t / 7 s)
   bool render = true;  // false: trajectory, oxts, IMU and time stamps only (no images, no labels)
+  double stop_seconds = 8.0;  // stop-and-go: length of the standstill (s)
 };
 
 struct SimSummary {
@@ -107,6 +108,7 @@ inline bool check_options(const SimOptions& o, std::string* error) {
   if (!(o.image_noise >= 0.0) || !std::isfinite(o.image_noise)) return fail("--image-noise: must be finite and >= 0");
   if (!(o.exposure_change >= 0.0 && o.exposure_change < 1.0)) return fail("--exposure-change: must be in [0, 1)");
   if (o.bad_stretches < 0) return fail("--bad-stretches: must be >= 0");
+  if (!(o.stop_seconds >= 0.0 && o.stop_seconds <= 3600.0)) return fail("--stop-seconds: must be in [0, 3600]");
   if (!(std::abs(o.origin.lat) < 0.5 * kPi - 1e-3)) return fail("--origin-lat: must be within (-90, 90) degrees");
   return true;
 }
@@ -173,12 +175,12 @@ inline bool generate_sequence(const SimOptions& opt, SimSummary* summary, std::s
 
   // Frames and trajectory span.
   Scenario probe;
-  make_scenario(opt.scenario, opt.seed, 10.0, probe);
+  make_scenario(opt.scenario, opt.seed, 10.0, probe, opt.stop_seconds);
   const int n_frames = opt.frames > 0 ? opt.frames : default_frames(probe);
   S.frame_times = make_frame_times(n_frames, opt.seed);
   const double t_last = S.frame_times.back();
   const double t_imu_end = t_last + 1.0;
-  if (!make_scenario(opt.scenario, opt.seed, t_imu_end + 1.0, S.scenario)) {
+  if (!make_scenario(opt.scenario, opt.seed, t_imu_end + 1.0, S.scenario, opt.stop_seconds)) {
     if (error) *error = "unknown scenario " + opt.scenario;
     return false;
   }
