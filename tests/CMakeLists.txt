@@ -13,9 +13,9 @@ function(dynavig_add_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
-# One folder per header family. The core families' tests (tests/{lie,imu,gnss,camera,object,solver,eval}/
+# One folder per header family. The core families' tests (tests/{lie,imu,gnss,motion,camera,object,solver,eval}/
 # test_*.cpp) must need Eigen alone: firmware/ also cross-builds them for aarch64 and runs them under qemu.
-foreach(area lie imu gnss camera object solver eval io frontend system sim tools)
+foreach(area lie imu gnss motion camera object solver eval io frontend system sim tools)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

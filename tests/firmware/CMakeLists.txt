@@ -21,7 +21,7 @@ set(aarch64_args -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DEIGEN_INCLUDE=${DYNAVIG_EIGE
 add_test(NAME aarch64_doctest_main COMMAND ${CMAKE_COMMAND} ${aarch64_args} -DSTEP=main
   -P ${CMAKE_CURRENT_SOURCE_DIR}/aarch64_core_tests.cmake)
 set_tests_properties(aarch64_doctest_main PROPERTIES FIXTURES_SETUP aarch64_main TIMEOUT 600)
-foreach(area lie imu gnss camera object solver eval)
+foreach(area lie imu gnss motion camera object solver eval)
   file(GLOB area_sources CONFIGURE_DEPENDS RELATIVE ${CMAKE_SOURCE_DIR}/tests ${CMAKE_SOURCE_DIR}/tests/${area}/test_*.cpp)
   foreach(source ${area_sources})
     get_filename_component(name ${source} NAME_WE)

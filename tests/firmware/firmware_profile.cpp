@@ -4,7 +4,7 @@
 #error "the firmware profile must not see OpenCV or CHOLMOD"
 #endif
 
-#include DYNAVIG_CORE_HEADERS  // every header of lie imu gnss camera object solver eval
+#include DYNAVIG_CORE_HEADERS  // every header of lie imu gnss motion camera object solver eval
 
 using Scalar = DYNAVIG_FIRMWARE_SCALAR;
 

@@ -1,0 +1,1 @@
+dynavig_add_test(test_constant_velocity_factor SOURCES test_constant_velocity_factor.cpp)
