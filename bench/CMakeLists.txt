@@ -34,3 +34,9 @@ endif()
 if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_benchmark(dynavig-bench-frontend SOURCES bench_frontend.cpp LIBS dynavig::vision benchmark::benchmark_main)
 endif()
+# dynavig-bench-replay: the whole pipeline (front-end + estimator threads, outputs) on the simulated default.
+if(DYNAVIG_HAVE_OPENCV)
+  find_package(nlohmann_json 3 REQUIRED)
+  dynavig_add_benchmark(dynavig-bench-replay SOURCES bench_replay.cpp
+                        LIBS dynavig::vision nlohmann_json::nlohmann_json benchmark::benchmark_main)
+endif()

@@ -30,6 +30,11 @@ def fmt(x, digits=3):
     return "-" if x is None else f"{x:.{digits}f}"
 
 
+def metric(x):
+    """A metrics.json value, None when the replay could not compute it (null, or -1: nothing estimated)."""
+    return None if x is None or x < 0 else x
+
+
 def mean(values):
     values = [v for v in values if v is not None]
     return statistics.fmean(values) if values else None
@@ -73,7 +78,7 @@ def main():
         row = [s, str(lab["frames"])]
         for key, m in (("l", lab), ("r", rrc)):
             c = m["camera"] if m else {}
-            vals = [c.get("ate_rmse_m"), c.get("rpe_t_m_per_frame"), c.get("rpe_r_deg_per_frame")]
+            vals = [metric(c.get(k)) for k in ("ate_rmse_m", "rpe_t_m_per_frame", "rpe_r_deg_per_frame")]
             for suffix, v in zip("atr", vals):
                 cols[key + suffix].append(v)
             row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
@@ -82,8 +87,10 @@ def main():
             cols["p" + suffix].append(v)
         row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
         L.append("| " + " | ".join(row) + " |")
-    L.append("| **mean** | | " + " | ".join(
-        fmt(mean(cols[k]), 3 if k[1] == "a" else 4) for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")) + " |")
+    # Means over the sequences DynaVIG estimated, so that every column averages the same sequences.
+    both = [i for i, v in enumerate(cols["la"]) if v is not None]
+    L.append(f"| **mean** ({len(both)} sequences) | | " + " | ".join(
+        fmt(mean([cols[k][i] for i in both]), 3 if k[1] == "a" else 4) for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")) + " |")
     L.append(f"| paper (DynaVIG, real images) | | {PAPER_CAMERA['ate']:.3f} | {PAPER_CAMERA['rpe_t']:.4f} | {PAPER_CAMERA['rpe_r']:.4f} | | | | | | |\n")
 
     L.append("## The paper's objects\n")
@@ -130,6 +137,11 @@ def main():
         m = runs["labels"][s]
         L.append(f"| {s} | {m['real_time_factor']:.1f} | {m['timing_ms']['frontend']:.1f} | {m['timing_ms']['backend_keyframe']:.1f} | "
                  f"{len(m['skipped_frames'])} | {m['estimator']['failed_solves']} | {len(m['warnings'])} |")
+    for s in seqs:
+        m = runs["labels"][s]
+        if m["skipped_frames"]:
+            reasons = sorted({x["reason"] for x in m["skipped_frames"]})
+            L.append(f"\n{s}: {len(m['skipped_frames'])} of {m['frames']} frames skipped: " + "; ".join(reasons) + ".")
     L.append("\nTimes are wall clock on the machine that ran the script, with whatever else it was running; see "
              "bench/RESULTS.md for benchmarks.\n")
     with open(results, "w") as f:
