@@ -99,21 +99,6 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
     }
   }
 
-  Scalar model_decrease(int begin, int end, const SystemLayout& layout, int buffer, const Scalar* dx_pose,
-                        const Scalar* dx_points) const override {
-    if (begin >= end) return Scalar(0);
-    VectorX Jdx = VectorX::Zero(prior_.r0.size());
-    for (std::size_t k = 0; k < ids_.size(); ++k) {
-      const int b = ids_[k];
-      const int t = prior_.tangent_sizes[k];
-      const Scalar* dx = layout.pose_offset[b] >= 0   ? dx_pose + layout.pose_offset[b]
-                         : layout.point_index[b] >= 0 ? dx_points + 3 * layout.point_index[b]
-                                                      : nullptr;
-      if (dx) Jdx.noalias() += prior_.J.middleCols(offsets_[k], t) * Eigen::Map<const VectorX>(dx, t);
-    }
-    return -(residual_[buffer].dot(Jdx) + Scalar(0.5) * Jdx.squaredNorm());
-  }
-
   const Scalar* residual(int, int buffer) const override { return residual_[buffer].data(); }
   // The prior keeps its Jacobian as one dense matrix; block k is a column range of it (column-major).
   const Scalar* jacobian(int, int, int) const override { return nullptr; }

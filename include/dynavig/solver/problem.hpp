@@ -63,12 +63,19 @@ class ResidualGroupBase {
   // H(row block of block k, lower part) += J_k^T J_m for the residual's free blocks m at or before k;
   // g(k) += J_k^T r. H is column-major with leading dimension ld.
   virtual void add_pose_row(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const = 0;
+  // add_pose_row for every residual l (in index order) and each of its blocks k with offset in [lo, hi).
+  virtual void add_pose_rows(int lo, int hi, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const {
+    for (int l = 0; l < size(); ++l) {
+      const int* ids = block_ids(l);
+      for (int k = 0; k < num_blocks(); ++k) {
+        const int off = layout.pose_offset[ids[k]];
+        if (off >= lo && off < hi) add_pose_row(l, k, layout, buffer, H, ld, g);
+      }
+    }
+  }
   // For residual l's eliminated block k: V += J_k^T J_k, gp += J_k^T r, W(slot of m) += J_m^T J_k.
   virtual void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
                          Scalar* W) const = 0;
-  // Sum over [begin, end) of -(r . J dx + 0.5 |J dx|^2): the decrease the linear model predicts.
-  virtual Scalar model_decrease(int begin, int end, const SystemLayout& layout, int buffer, const Scalar* dx_pose,
-                                const Scalar* dx_points) const = 0;
   // Raw access for marginalisation: whitened, corrected residual and row-major Jacobian of block k.
   virtual const Scalar* residual(int l, int buffer) const = 0;
   virtual const Scalar* jacobian(int l, int k, int buffer) const = 0;
@@ -147,22 +154,19 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     static_dispatch_rows(l, k, layout, buffer, H, ld, g, std::make_integer_sequence<int, K>());
   }
 
+  // The same loop as the base's, with the calls resolved at compile time.
+  void add_pose_rows(int lo, int hi, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const override {
+    for (int l = 0; l < size(); ++l) {
+      for (int k = 0; k < K; ++k) {
+        const int off = layout.pose_offset[blocks_[l][k]];
+        if (off >= lo && off < hi) ResidualGroup::add_pose_row(l, k, layout, buffer, H, ld, g);
+      }
+    }
+  }
+
   void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
                  Scalar* W) const override {
     add_point_impl(l, k, layout, buffer, V, gp, W, std::make_integer_sequence<int, K>());
-  }
-
-  Scalar model_decrease(int begin, int end, const SystemLayout& layout, int buffer, const Scalar* dx_pose,
-                        const Scalar* dx_points) const override {
-    Scalar total(0);
-    for (int l = begin; l < end; ++l) {
-      const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
-      Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
-      Eigen::Matrix<Scalar, M, 1> Jdx = Eigen::Matrix<Scalar, M, 1>::Zero();
-      accumulate_jdx(l, layout, base, dx_pose, dx_points, Jdx, std::make_integer_sequence<int, K>());
-      total -= r.dot(Jdx) + Scalar(0.5) * Jdx.squaredNorm();
-    }
-    return total;
   }
 
   const Scalar* residual(int l, int buffer) const override {
@@ -198,9 +202,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     (void)out;
     for (int k = 0; k < K; ++k) {
       if (!jacobians[k]) continue;
-      for (int i = 0; i < M * R::kTangentSizes[k]; ++i) {
-        if (!std::isfinite(jacobians[k][i])) return false;
-      }
+      if (!Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>(jacobians[k], M * R::kTangentSizes[k]).allFinite()) return false;
     }
     return true;
   }
@@ -221,30 +223,50 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
     const int row = layout.pose_offset[blocks_[l][k]];
     Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += Jk.transpose() * r;
-    add_row_columns<k>(l, layout, base, Jk, H, ld, row, std::make_integer_sequence<int, K>());
+    // Local copies: a store into H could alias the Jacobians in storage_, which made every product reload them.
+    const Eigen::Matrix<Scalar, Tk, M> JkT = Jk.transpose();
+    add_row_columns<k>(l, layout, base, JkT, H, ld, row, std::make_integer_sequence<int, K>());
   }
 
   template <int k, int... ms>
-  void add_row_columns(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jk, Scalar* H,
-                       int ld, int row, std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(add_block<k, ms>(l, layout, base, Jk, H, ld, row), 0)...};
+  void add_row_columns(int l, const SystemLayout& layout, const Scalar* base,
+                       const Eigen::Matrix<Scalar, R::kTangentSizes[k], M>& JkT, Scalar* H, int ld, int row,
+                       std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_block<k, ms>(l, layout, base, JkT, H, ld, row), 0)...};
   }
 
   template <int k, int m>
-  void add_block(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jk, Scalar* H, int ld,
-                 int row) const {
+  void add_block(int l, const SystemLayout& layout, const Scalar* base,
+                 const Eigen::Matrix<Scalar, R::kTangentSizes[k], M>& JkT, Scalar* H, int ld, int row) const {
     const int col = layout.pose_offset[blocks_[l][m]];
     if (col < 0 || col > row) return;
     constexpr int Tk = R::kTangentSizes[k];
     constexpr int Tm = R::kTangentSizes[m];
-    const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
+    const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
     // A fixed-size block of the column-major H: a Map of a 1 x n matrix would be row-major and walk the
     // wrong way through memory.
     Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> H_map(H, ld, ld);
     auto block = H_map.template block<Tk, Tm>(row, col);
-    // Column by column (contiguous axpys on the columns of Jk^T); as one product Eigen would send these
-    // small sizes to its GEMM kernel, whose packing costs more than the product.
-    for (int j = 0; j < Tm; ++j) block.col(j).noalias() += Jk.transpose() * Jm.col(j);
+    if constexpr (Tk == Tm) {
+      if (col == row) {
+        add_columns<Tk, Tm, true>(block, JkT, Jm);
+        return;
+      }
+    }
+    add_columns<Tk, Tm, false>(block, JkT, Jm);
+  }
+
+  // block += JkT Jm column by column from column J on (contiguous axpys on the columns of JkT; as one product
+  // Eigen would send these small sizes to its GEMM kernel, whose packing costs more than the product). kLower:
+  // rows j.. of column j only, for a diagonal block (H is read through its lower triangle; the upper part of
+  // its diagonal blocks is left stale).
+  template <int Tk, int Tm, bool kLower, int J = 0, typename Block>
+  static void add_columns(Block& block, const Eigen::Matrix<Scalar, Tk, M>& JkT, const Eigen::Matrix<Scalar, M, Tm>& Jm) {
+    if constexpr (J < Tm) {
+      constexpr int first = kLower ? J : 0;
+      block.col(J).template tail<Tk - first>().noalias() += JkT.template bottomRows<Tk - first>() * Jm.col(J);
+      add_columns<Tk, Tm, kLower, J + 1>(block, JkT, Jm);
+    }
   }
 
   template <int... ms>
@@ -258,48 +280,27 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     if constexpr (R::kTangentSizes[k] == 3) {
       const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
       Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
-      const JacobianMap<k> Jp(base + M + kJacobianOffset[k]);
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += Jp.transpose() * Jp;
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += Jp.transpose() * r;
-      add_couplings<k>(l, layout, base, Jp, W, std::make_integer_sequence<int, K>());
+      // Local copies in the layouts of the maps (as in add_row_for: stores into V, g_p, W could alias them).
+      const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += JpT * JpT.transpose();
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += JpT * r;
+      add_couplings<k>(l, layout, base, JpT, W, std::make_integer_sequence<int, K>());
     }
   }
 
   template <int k, int... ms>
-  void add_couplings(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jp, Scalar* W,
-                     std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(add_coupling<k, ms>(l, layout, base, Jp, W), 0)...};
+  void add_couplings(int l, const SystemLayout& layout, const Scalar* base, const Eigen::Matrix<Scalar, 3, M>& JpT,
+                     Scalar* W, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_coupling<k, ms>(l, layout, base, JpT, W), 0)...};
   }
 
   template <int k, int m>
-  void add_coupling(int l, const SystemLayout& layout, const Scalar* base, const JacobianMap<k>& Jp, Scalar* W) const {
+  void add_coupling(int l, const SystemLayout& layout, const Scalar* base, const Eigen::Matrix<Scalar, 3, M>& JpT,
+                    Scalar* W) const {
     if (m == k || layout.pose_offset[blocks_[l][m]] < 0) return;
     constexpr int Tm = R::kTangentSizes[m];
-    const JacobianMap<m> Jm(base + M + kJacobianOffset[m]);
-    Eigen::Map<Eigen::Matrix<Scalar, Tm, 3>>(W + slots_[l][m]).noalias() += Jm.transpose() * Jp;
-  }
-
-  template <int... ms>
-  void accumulate_jdx(int l, const SystemLayout& layout, const Scalar* base, const Scalar* dx_pose,
-                      const Scalar* dx_points, Eigen::Matrix<Scalar, M, 1>& Jdx, std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(add_jdx<ms>(l, layout, base, dx_pose, dx_points, Jdx), 0)...};
-  }
-
-  template <int k>
-  void add_jdx(int l, const SystemLayout& layout, const Scalar* base, const Scalar* dx_pose, const Scalar* dx_points,
-               Eigen::Matrix<Scalar, M, 1>& Jdx) const {
-    constexpr int Tk = R::kTangentSizes[k];
-    const int b = blocks_[l][k];
-    const Scalar* dx = nullptr;
-    if (layout.pose_offset[b] >= 0) {
-      dx = dx_pose + layout.pose_offset[b];
-    } else if (layout.point_index[b] >= 0) {
-      dx = dx_points + 3 * layout.point_index[b];
-    } else {
-      return;
-    }
-    const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
-    Jdx.noalias() += Jk * Eigen::Map<const Eigen::Matrix<Scalar, Tk, 1>>(dx);
+    const Eigen::Matrix<Scalar, Tm, M> JmT = JacobianMap<m>(base + M + kJacobianOffset[m]).transpose();
+    Eigen::Map<Eigen::Matrix<Scalar, Tm, 3>>(W + slots_[l][m]).noalias() += JmT * JpT.transpose();
   }
 
   std::vector<R> residuals_;

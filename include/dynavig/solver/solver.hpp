@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -402,7 +403,8 @@ class Solver {
       entry.rank = int(std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), entry.offset) - coupled_offsets_.begin());
     }
     const std::size_t num_coupled = coupled_offsets_.size();
-    packed_.assign(uniform_tangent_ > 0 ? num_coupled * (num_coupled + 1) / 2 * std::size_t(uniform_tangent_ * uniform_tangent_) : 0,
+    const bool fixed_kernels = uniform_tangent_ == 6 || uniform_tangent_ == 9;  // eliminate_points' dispatch
+    packed_.assign(fixed_kernels ? num_coupled * (num_coupled + 1) / 2 * std::size_t(uniform_tangent_ * uniform_tangent_) : 0,
                    Scalar(0));
     row_work_.assign(pose_blocks_.size(), 0.0);
     for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
@@ -419,12 +421,13 @@ class Solver {
     diag_pose_.setZero(n);
     jacobi_.setOnes(n);
     rhs_scaled_.setZero(n);
+    Hdx_.setZero(n);
     V_.assign(std::size_t(points) * 9, Scalar(0));
     Vinv_.assign(std::size_t(points) * 9, Scalar(0));
     g_points_.assign(std::size_t(points) * 3, Scalar(0));
     dx_points_.assign(std::size_t(points) * 3, Scalar(0));
     W_.assign(std::size_t(w_total), Scalar(0));
-    Y_.assign(std::size_t(w_total), Scalar(0));
+    Y_.assign(fixed_kernels ? 0 : std::size_t(w_total), Scalar(0));  // the fixed kernels form Y on the fly
 
     // Values: the caller's memory, and a trial copy.
     current_values_.resize(nb);
@@ -463,41 +466,42 @@ class Solver {
       offsets[r] = layout_.pose_offset[pose_blocks_[r]];
       sizes[r] = problem.block(pose_blocks_[r]).tangent;
     }
+    // lower[c]: the row blocks r >= c coupled to column block c by a residual or a shared point, found
+    // with a per-column stamp (no sort of the pairs with their repeats).
     std::vector<std::vector<int>> lower(num_pose);
-    auto couple = [&](int a, int b) {
-      const int ra = block_rank[a], rb = block_rank[b];
-      if (offsets[ra] >= offsets[rb]) lower[rb].push_back(ra);
-      else lower[ra].push_back(rb);
-    };
-    for (int g = 0; g < problem.num_groups(); ++g) {
-      const auto& group = problem.group(g);
-      for (int l = 0; l < group.size(); ++l) {
-        const int* ids = group.block_ids(l);
-        for (int a = 0; a < group.num_blocks(); ++a) {
-          for (int b = 0; b <= a; ++b) {
-            if (layout_.pose_offset[ids[a]] >= 0 && layout_.pose_offset[ids[b]] >= 0) couple(ids[a], ids[b]);
-          }
+    std::vector<int> stamp(num_pose, -1);
+    double lower_entries = 0;  // scalar entries of S's lower triangle in the pattern
+    for (int c = 0; c < num_pose; ++c) {
+      auto mark = [&](int b) {
+        const int r = block_rank[b];
+        if (r < c || stamp[r] == c) return;
+        stamp[r] = c;
+        lower[c].push_back(r);
+      };
+      const int bc = pose_blocks_[c];
+      for (const ResidualRef& ref : pose_residuals_[bc]) {
+        const auto& group = problem.group(ref.group);
+        const int* ids = group.block_ids(ref.index);
+        for (int k = 0; k < group.num_blocks(); ++k) {
+          if (layout_.pose_offset[ids[k]] >= 0) mark(ids[k]);
         }
       }
-    }
-    for (const auto& poses : point_poses_) {
-      for (std::size_t a = 0; a < poses.size(); ++a) {
-        for (std::size_t b = 0; b <= a; ++b) couple(poses[a], poses[b]);
+      for (const PointLink& link : pose_points_[bc]) {
+        for (int b : point_poses_[std::size_t(link.point)]) mark(b);
       }
+      std::sort(lower[c].begin(), lower[c].end());  // rank order is offset order
+      for (int r : lower[c]) lower_entries += double(sizes[r]) * sizes[c];
+      lower_entries -= 0.5 * sizes[c] * (sizes[c] - 1);  // the diagonal block's upper part
     }
-    for (auto& rows : lower) {
-      std::sort(rows.begin(), rows.end(), [&](int a, int b) { return offsets[a] < offsets[b]; });
-      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
-    }
-    const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
     if (type == LinearSolverType::kAuto) {
-      const double density = double(pattern.rows.size()) / (0.5 * double(n) * double(n + 1));
+      const double density = lower_entries / (0.5 * double(n) * double(n + 1));
       if (density >= options.dense_min_density) {
         linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
         return LinearSolverType::kDense;
       }
       type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSimplicial;
     }
+    const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
 #ifdef DYNAVIG_HAVE_CHOLMOD
     if (type == LinearSolverType::kCholmod) {
       linear_solver_ = std::make_unique<CholmodSolver<Scalar>>(pattern);
@@ -545,15 +549,7 @@ class Solver {
           g_pose_.segment(off, size).setZero();
         });
         for (int g = 0; g < problem_->num_groups(); ++g) {
-          auto& group = problem_->group(g);
-          const int num_blocks = group.num_blocks();
-          for (int l = 0; l < group.size(); ++l) {
-            const int* ids = group.block_ids(l);
-            for (int k = 0; k < num_blocks; ++k) {
-              const int off = layout_.pose_offset[ids[k]];
-              if (off >= lo && off < hi) group.add_pose_row(l, k, layout_, active_, H_.data(), n, g_pose_.data());
-            }
-          }
+          problem_->group(g).add_pose_rows(lo, hi, layout_, active_, H_.data(), n, g_pose_.data());
         }
       }
     });
@@ -691,9 +687,8 @@ class Solver {
               Eigen::Map<const BlockW> Wc(W_.data() + ec.slot, ec.tangent, 3);
               if constexpr (T != Eigen::Dynamic) {
                 Eigen::Map<BlockS> block(packed_.data() + packed_index(ea.rank, ec.rank) * std::size_t(T * T));
-                // lazyProduct: as a plain product Eigen sends a 9x3 by 3x9 to its GEMM kernel (sizes sum to
-                // 21 > 20), whose packing costs more than the product itself.
-                block.noalias() -= Ya.lazyProduct(Wc.transpose());
+                if (c < a) schur_block_update<T, false>(block.data(), Ya_local.data(), Wc.data());
+                else schur_block_update<T, true>(block.data(), Ya_local.data(), Wc.data());
               } else {
                 schur_update(t, ec.tangent, S_.data() + ea.offset + std::size_t(ec.offset) * ld, ld, Ya.data(), Wc.data());
               }
@@ -739,6 +734,25 @@ class Solver {
       for (int j = 0; j < cols; ++j) block.col(j).noalias() -= Ya * Wc.row(j).transpose();
     } else {
       block.noalias() -= Ya.lazyProduct(Wc.transpose());
+    }
+  }
+
+  // block -= Y W^T for a contiguous column-major T x T block and column-major Y, W (T x 3), column by column
+  // with W's three coefficients of the column held in locals: as one Eigen lazyProduct every store into the
+  // block may alias W, so each row packet reloaded and re-broadcast them (14 instructions per packet on SSE2
+  // in the disassembly; a plain product goes to Eigen's GEMM, whose packing costs more than the product).
+  // Lower: rows j..T-1 of column j only, for diagonal blocks (S is read through its lower triangle; the upper
+  // part of its diagonal blocks is left stale).
+  template <int T, bool kLower, int J = 0>
+  static void schur_block_update(Scalar* block, const Scalar* Y, const Scalar* W) {
+    if constexpr (J < T) {
+      constexpr int first = kLower ? J : 0;
+      using Column = Eigen::Matrix<Scalar, T - first, 1>;
+      const Scalar w0 = W[J], w1 = W[T + J], w2 = W[2 * T + J];
+      Eigen::Map<Column>(block + J * T + first) -= Eigen::Map<const Column>(Y + first) * w0 +
+                                                   Eigen::Map<const Column>(Y + T + first) * w1 +
+                                                   Eigen::Map<const Column>(Y + 2 * T + first) * w2;
+      schur_block_update<T, kLower, J + 1>(block, Y, W);
     }
   }
 
@@ -788,20 +802,28 @@ class Solver {
     return bounds;
   }
 
+  // dx_p = -(V + lambda D)^-1 (g_p + W^T dx); per chunk of points also the model terms of model_decrease,
+  // g_p . dx_p and dx_p^T V dx_p + 2 dx^T W dx_p (undamped V), summed in point order.
   template <int T>
   void back_substitute_sized() {
     using BlockW = Eigen::Matrix<Scalar, T, 3>;
+    model_points_.assign(std::size_t(std::max(1, (num_points_ + kChunk - 1) / kChunk)), {Scalar(0), Scalar(0)});
     parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
+      Scalar linear(0), quadratic(0);
       for (int p = begin; p < end; ++p) {
-        Vector3 rhs = Eigen::Map<const Vector3>(g_points_.data() + 3 * std::size_t(p));
+        const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
+        Vector3 coupling = Vector3::Zero();
         for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
           const PointEntry& entry = point_entries_[std::size_t(e)];
           Eigen::Map<const BlockW> W(W_.data() + entry.slot, entry.tangent, 3);
-          rhs.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
+          coupling.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
         }
-        Eigen::Map<Vector3>(dx_points_.data() + 3 * std::size_t(p)) =
-            -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * rhs;
+        Eigen::Map<Vector3> dx(dx_points_.data() + 3 * std::size_t(p));
+        dx.noalias() = -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * (gp + coupling);
+        linear += gp.dot(dx);
+        quadratic += dx.dot(Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p)) * dx) + Scalar(2) * coupling.dot(dx);
       }
+      model_points_[std::size_t(begin / kChunk)] = {linear, quadratic};
     });
   }
 
@@ -820,18 +842,21 @@ class Solver {
     return std::sqrt(s);
   }
 
+  // The decrease the linear model predicts, -(g . dx + 0.5 dx^T H dx), from the undamped H (H_pp, V, W) and g
+  // the step was solved with: the sum over residuals of -(r . J dx + 0.5 |J dx|^2) in exact arithmetic, without
+  // a second pass over the Jacobians. The point terms come from back_substitute (model_points_).
   Scalar model_decrease() {
-    Scalar total(0);
-    for (int g = 0; g < problem_->num_groups(); ++g) {
-      const auto& group = problem_->group(g);
-      total += parallel_sum<Scalar>(
-          pool_.get(), options_.num_threads, group.size(), kChunk,
-          [&](int begin, int end) {
-            return group.model_decrease(begin, end, layout_, active_, dx_pose_.data(), dx_points_.data());
-          },
-          partials_);
+    Scalar linear(0), quadratic(0);
+    if (n_pose() > 0) {
+      Hdx_.noalias() = H_.template selfadjointView<Eigen::Lower>() * dx_pose_;
+      linear = g_pose_.dot(dx_pose_);
+      quadratic = dx_pose_.dot(Hdx_);
     }
-    return total;
+    for (const auto& chunk : model_points_) {
+      linear += chunk[0];
+      quadratic += chunk[1];
+    }
+    return -(linear + Scalar(0.5) * quadratic);
   }
 
   bool in_system(int b) const { return layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0; }
@@ -880,6 +905,8 @@ class Solver {
   std::vector<Scalar*> current_values_, trial_values_;
   std::vector<Scalar> trial_storage_;
   std::vector<Scalar> partials_;
+  VectorX Hdx_;
+  std::vector<std::array<Scalar, 2>> model_points_;  // per chunk of points: linear and quadratic model terms
   int active_ = 0;
   std::unique_ptr<ReducedSystemSolver<Scalar>> linear_solver_;
   std::unique_ptr<ThreadPool> pool_;
