@@ -7,6 +7,7 @@
 
 #include "dynavig/object/box_factor.hpp"
 #include "dynavig/object/ctrv_factor.hpp"
+#include "dynavig/object/heading_factor.hpp"
 #include "dynavig/object/motion_factors.hpp"
 #include "dynavig/lie/pose4.hpp"
 #include "dynavig/object/object_feature_factor.hpp"
@@ -135,6 +136,35 @@ TEST_CASE_TEMPLATE("CTRV kinematic factor: zero on exact constant-turn motion, J
   CHECK(std::abs(g1 - g2) < tol);
   CHECK(std::abs(df1 - df2) < tol);
   CHECK(std::abs(dg1 - dg2) < tol);
+}
+
+TEST_CASE_TEMPLATE("heading factor: zero along the heading, the lateral speed across it, Jacobians", S, double, float) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const double psi = 3.0 * u(rng), speed = 10.0 * u(rng), lateral = 2.0 * u(rng), yaw_rate = u(rng);
+    const double dt = trial % 4 == 0 ? 0.0 : 0.4 * (1 + u(rng));
+    const std::vector<S> x = {S(5 * u(rng)), S(5 * u(rng)), S(u(rng)), S(psi)};
+    // In N the velocity is taken against the heading halfway along the chord, a = psi + v_psi dt / 2:
+    // v_N = speed (cos a, sin a) + lateral (-sin a, cos a) gives r = lateral / sigma. In O, v_y is lateral.
+    const double a = psi + 0.5 * yaw_rate * dt;
+    const std::vector<S> v_N = {S(yaw_rate), S(speed * std::cos(a) - lateral * std::sin(a)),
+                                S(speed * std::sin(a) + lateral * std::cos(a)), S(u(rng))};
+    const std::vector<S> v_O = {S(yaw_rate), S(speed), S(lateral), S(u(rng))};
+    const S sigma(0.5);
+    for (const bool in_O : {false, true}) {
+      const object::HeadingFactor<S> factor(sigma, in_O, S(dt));
+      const S* blocks[2] = {x.data(), in_O ? v_O.data() : v_N.data()};
+      S r[1] = {S(0)};
+      REQUIRE(factor.evaluate(blocks, r, nullptr));
+      // Rounding of |v| ~ 10 in float: ~1e-6 m/s, over sigma.
+      CHECK(std::abs(r[0] - S(lateral) / sigma) <= (std::is_same<S, double>::value ? S(1e-12) : S(1e-5)));
+      // Entries and third derivatives up to |v| / sigma = 20: relative to 1 + |J| within the plain bound.
+      CHECK(test::residual_jacobian_error(factor, {x, in_O ? v_O : v_N},
+                                          {&solver::Euclidean<4>::plus<S>, &solver::Euclidean<4>::plus<S>}) <=
+            test::jacobian_tolerance<S>());
+    }
+  }
 }
 
 TEST_CASE_TEMPLATE("box factor: zero at the true box, Jacobians, scale and lateral sensitivity", S, double, float) {
