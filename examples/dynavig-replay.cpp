@@ -3,7 +3,7 @@
 //
 //   dynavig-replay --data DIR --seq SSSS [--raw DIR] [--out DIR] [--detections labels|none|FILE|rrc:DIR|yolo:MODEL]
 //                  [--gnss-sigma M] [--gnss-rate HZ] [--seed N] [--mode full|no-objects|vio|ins-gnss]
-//                  [--gnss-outage BEGIN,END ...] [--config FILE] [--overlay] [--max-frames N] [--quiet]
+//                  [--gnss-outage BEGIN,END ...] [--gnss-outlier T,DE[,DN[,DU]] ...] [--config FILE] [--overlay] [--max-frames N] [--quiet]
 //
 // Exit status: 0 done, 1 an input or output failed (the message names the file and line), 2 bad arguments.
 
@@ -11,6 +11,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -34,7 +35,7 @@ int main(int argc, char** argv) {
   system::ReplayOptions o;
   o.out_dir = "out/replay";
   std::string mode = "full", config_path;
-  std::vector<std::string> outages;
+  std::vector<std::string> outages, outliers;
   bool quiet = false;
   CLI::App app{"dynavig-replay: a KITTI tracking sequence through DynaVIG's front-end and estimator"};
   app.add_option("--data", o.data_dir, "KITTI tracking split folder (image_02/ oxts/ label_02/ calib/)")->required();
@@ -46,6 +47,7 @@ int main(int argc, char** argv) {
   app.add_option("--gnss-rate", o.gnss_rate, "simulated GNSS: rate, Hz")->capture_default_str();
   app.add_option("--seed", o.seed, "simulated GNSS: seed of its noise")->capture_default_str();
   app.add_option("--gnss-outage", outages, "GNSS outage BEGIN,END in seconds after the first frame (repeatable)");
+  app.add_option("--gnss-outlier", outliers, "GNSS outlier T,DE[,DN[,DU]]: the fix nearest to T s after the first frame moved by (DE, DN, DU) m (repeatable)");
   app.add_option("--mode", mode, "full, no-objects, vio (GNSS only initialises) or ins-gnss (no vision)")->capture_default_str();
   app.add_option("--max-frames", o.max_frames, "replay only the first N frames (0: all)")->capture_default_str();
   app.add_option("--config", config_path, "YAML configuration (keys of config/default.yaml; those given override the defaults)");
@@ -69,6 +71,16 @@ int main(int argc, char** argv) {
       return 2;
     }
     o.gnss_outages.emplace_back(b, e);
+  }
+  for (const std::string& s : outliers) {
+    system::ReplayGnssOutlier x;
+    char tail = 0;
+    const int n = std::sscanf(s.c_str(), "%lf,%lf,%lf,%lf%c", &x.t, &x.offset.x(), &x.offset.y(), &x.offset.z(), &tail);
+    if (n < 2 || n > 4 || !x.offset.allFinite() || !std::isfinite(x.t)) {
+      std::cerr << "dynavig-replay: --gnss-outlier '" << s << "' is not T,DE[,DN[,DU]] (seconds, metres east, north, up)\n";
+      return 2;
+    }
+    o.gnss_outliers.push_back(x);
   }
 
   if (!config_path.empty()) {

@@ -88,6 +88,13 @@ inline bool parse_replay_mode(const std::string& s, ReplayMode* m) {
   return false;
 }
 
+// A simulated GNSS outlier (fault injection, issue 9): the fix nearest to `t` seconds after the first frame,
+// displaced by `offset` (east, north, up; m).
+struct ReplayGnssOutlier {
+  double t = 0;
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+};
+
 struct ReplayOptions {
   std::string data_dir, seq = "0000", raw_dir, out_dir;
   std::string detections = "labels";  // labels | none | FILE (KITTI tracking results) | rrc:DIR | yolo:MODEL
@@ -97,6 +104,7 @@ struct ReplayOptions {
   double gnss_rate = 1.0;
   std::uint64_t seed = 1;
   std::vector<std::pair<double, double>> gnss_outages;
+  std::vector<ReplayGnssOutlier> gnss_outliers;
   ReplayMode mode = ReplayMode::kFull;
   int max_frames = 0;    // 0: all
   int pose_lag_frames = 2;  // >= 1: front-end frames ahead of the back-end at most
@@ -260,8 +268,19 @@ inline io::Result<ReplayInput> load_replay_input(const ReplayOptions& o) {
   g.seed = o.seed;
   g.t_first = in.frame_times.front();
   for (const auto& [b, e] : o.gnss_outages) g.outages.emplace_back(in.frame_times.front() + b, in.frame_times.front() + e);
-  const auto fixes = io::simulate_gnss(t_truth, p_truth, g);
+  auto fixes = io::simulate_gnss(t_truth, p_truth, g);
   if (!fixes) return R::failure(fixes.error);
+  for (const ReplayGnssOutlier& x : o.gnss_outliers) {
+    const double t = in.frame_times.front() + x.t;
+    const auto nearest = std::min_element(fixes.value.begin(), fixes.value.end(), [&](const io::GnssFix& a, const io::GnssFix& b) {
+      return std::abs(a.t - t) < std::abs(b.t - t);
+    });
+    if (nearest == fixes.value.end() || std::abs(nearest->t - t) > 1.0 / o.gnss_rate) {
+      in.warnings.push_back("GNSS outlier at " + std::to_string(x.t) + " s: no fix within one GNSS period (outage or end)");
+      continue;
+    }
+    nearest->p += x.offset;
+  }
   // Each fix on the frame nearest in time (within half a frame interval), one fix a frame.
   for (const auto& f : fixes.value) {
     const auto it = std::lower_bound(in.frame_times.begin(), in.frame_times.end(), f.t);
@@ -340,6 +359,8 @@ struct ReplayResult {
   double frontend_ms_median = 0, backend_ms_median = 0, wall_s = 0;
   double backend_keyframe_ms_median = 0;  // over the frames that made a keyframe (and a solve)
   EstimatorStats stats;
+  // The largest state sizes after any frame (issue 9, resource bounds).
+  int max_window = 0, max_points = 0, max_object_tracks = 0;
   std::vector<std::string> warnings;
 };
 
@@ -620,6 +641,9 @@ inline io::Result<ReplayResult> run_replay(const ReplayOptions& o, const ReplayI
     if (next_imu < in.imu.size()) estimator.add_imu(in.imu[next_imu++]);  // one beyond the frame: its interval ends in it
     estimator.add_frame(measurement(out, in, o, k));
     emit(estimator.take_finished());
+    result.max_window = std::max(result.max_window, int(estimator.keyframe_camera_poses().size()));
+    result.max_points = std::max(result.max_points, estimator.stats().points);
+    if (estimator.objects()) result.max_object_tracks = std::max(result.max_object_tracks, estimator.objects()->num_tracks());
     for (const auto& e : estimator.take_object_estimates()) object_estimates[e.object_id].push_back(e);
     {
       std::lock_guard<std::mutex> lock(poses_mutex);
@@ -781,7 +805,8 @@ inline nlohmann::ordered_json replay_metrics(const ReplayOptions& o, const Repla
                {"seed", o.seed}, {"fixes", in.gnss.size()}};
   j["imu"] = in.imu_report;
   j["estimator"] = {{"keyframes", r.stats.keyframes}, {"solves", r.stats.solves}, {"failed_solves", r.stats.failed_solves},
-                    {"removed_outliers", r.stats.removed_outliers}};
+                    {"removed_outliers", r.stats.removed_outliers}, {"max_window_keyframes", r.max_window},
+                    {"max_map_points", r.max_points}, {"max_object_tracks", r.max_object_tracks}};
   j["warnings"] = r.warnings;
   return j;
 }
