@@ -200,6 +200,8 @@ objects:
   sigma_velocity: [0.05, 0.5, 0.5, 0.05]
   # dynamics model growth of sigma_velocity with speed, per m/s; each >= 0
   k_O: [0.15, 0.1, 0.1, 0.0]
+  # velocity across the object's heading (slip, heading against chord), m/s; > 0
+  sigma_lateral_velocity: 1.5
   # a static object's position step, m; > 0
   static_sigma_position: 0.01
   # a static object's yaw step, rad; > 0

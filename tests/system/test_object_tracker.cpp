@@ -175,3 +175,44 @@ TEST_CASE("occlusion: kept on the dynamics for a few keyframes, then dropped; ne
   CHECK(after > 15);
   CHECK(result.estimates.at(1).size() < 50u);
 }
+
+TEST_CASE("a pedestrian that walks and stops keeps its heading (no flips while slow)") {
+  // A pedestrian (h 1.76 m) 40 m ahead walks across the ego's road at 1.4 m/s, slows to a stop from 2.5 s
+  // to 3.5 s and stands. The features cannot give the yaw (a gauge of the feature factor: the points rotate
+  // with it); the heading factor ties it to the velocity while it walks. Bound: at 1.4 m/s one state's
+  // yaw is known to sigma_lateral_velocity / |v| = 1.5 / 1.4 = 1.07 rad, over the 10 states of a window
+  // 0.34 rad (19 deg); standing, the yaw-rate model holds it. Largest yaw error below 3 sigma: 58 deg (a
+  // flip is 180 deg). Measured: docs/objects.md.
+  sim::Profile yaw_rate(0.0);
+  yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
+  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
+  scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(40.0, -6.0), 0.5 * kPi, {{50.0, 0.0}}));
+  sim::ObjectTrack ped;
+  ped.h = 1.76, ped.w = 0.66, ped.l = 0.84;
+  ped.speed = sim::Profile(1.4).ramp(2.5, 1.0, -1.4);
+  scene.objects.push_back(test::make_sim_object(1, ped, object::ObjectClass::kPedestrian, 40, 13));
+  for (const bool heading : {true, false}) {
+    auto options = options_for(scene, system::ObjectMotionModel::kDynamics);
+    if (!heading) options.sigma_lateral_velocity = 1e6;  // the factor effectively off: measured only
+    double worst = 0;
+    for (unsigned seed = 1; seed <= 3; ++seed) {
+      test::RunSpec spec;
+      spec.frames = 40;
+      spec.seed = seed;
+      const auto result = test::run_tracker(scene, options, spec);
+      REQUIRE(result.estimates.count(1));
+      CHECK(result.all_finite);
+      double max_yaw = 0;
+      for (const auto& e : result.estimates.at(1)) {
+        const double d = Pose4d::wrap_angle(e.T_NO.yaw() - scene.true_pose(scene.objects[0], e.t).yaw());
+        max_yaw = std::max(max_yaw, std::abs(d));
+      }
+      const auto e = test::track_errors(scene, scene.objects[0], result.estimates.at(1), 1.74);
+      std::printf("pedestrian, heading factor %s, seed %u: ATE %.3f m, RPE_R %.3f deg/m over %.1f m, largest yaw error %.1f deg\n",
+                  heading ? "on" : "off", seed, e.metrics.ate.rmse, e.metrics.rpe_r_deg_per_m, e.metrics.path_m,
+                  max_yaw * 180 / kPi);
+      worst = std::max(worst, max_yaw);
+    }
+    if (heading) CHECK(worst * 180 / kPi < 58.0);
+  }
+}

@@ -230,6 +230,8 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("sigma_velocity", o.sigma_velocity, positive(),
           "velocity change per keyframe at standstill [v_psi rad/s, v m/s x 3]");
   v.value("k_O", o.k_O, non_negative(), "dynamics model growth of sigma_velocity with speed, per m/s");
+  v.value("sigma_lateral_velocity", o.sigma_lateral_velocity, positive(),
+          "velocity across the object's heading (slip, heading against chord), m/s");
   v.value("static_sigma_position", o.static_sigma_position, positive(), "a static object's position step, m");
   v.value("static_sigma_yaw", o.static_sigma_yaw, positive(), "a static object's yaw step, rad");
   v.value("point_prior_sigma", o.point_prior_sigma, positive(), "shape prior on each object point in O, m");

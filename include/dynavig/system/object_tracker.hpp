@@ -13,7 +13,8 @@
 // points P_O (Euclidean<3>, eliminated by the Schur complement). v = [v_psi, v_NO] with the dynamics and
 // constant-velocity models (KinematicFactor), [omega, v_O] with CTRV (CtrvKinematicFactor).
 // Factors: object features (Huber) on (caller's body pose, x_k, s, P_O); the box (object/box_factor.hpp) on (body pose, x_k, s)
-// when the box is not truncated; kinematic and dynamics between consecutive keyframes; the class's scale
+// when the box is not truncated; the heading (object/heading_factor.hpp: no velocity across the heading) on
+// (x_k, v_k); kinematic and dynamics between consecutive keyframes; the class's scale
 // prior; a weak shape prior per point (P_O within about point_prior_sigma of its initial value: keeps points
 // seen without relative motion determined); a gauge prior on the first state until the first
 // marginalisation (origin and yaw of O relative to its points are otherwise free).
@@ -39,13 +40,12 @@
 //   is unobservable from the features (DESIGN §4); the scale block is then constant and keeps its value
 //   (which its prior keeps near 1), instead of drifting along the gauge.
 // - Window slide: the oldest keyframe's object states are marginalised (solver/marginalization.hpp) into a
-//   linear prior on the next keyframe's states and the scale, from the factors touching them (motion
-//   factors, that keyframe's features and box, the previous prior), with the caller's body pose and the
-//   object points held at their current values. Points and ego poses stay in the window: conditioning on
-//   them keeps the prior off eliminated blocks (the solver allows one eliminated block per residual) and
-//   leaves the ego's own marginalisation to the caller; the information the oldest keyframe carried about
-//   the object's motion and scale is kept rather than dropped, which the scale estimate needs (it is built
-//   over seconds, longer than a window).
+//   linear prior on the next keyframe's states and the scale, from the factors touching them (motion and
+//   heading factors, that keyframe's box, the previous prior), with the caller's body pose held. That
+//   keyframe's features are left out (see add_track): with one eliminated block per residual they could
+//   only enter with their points held, and held points fix the object's depth at its current value. The
+//   information the oldest keyframe carried about the object's motion and scale is kept rather than
+//   dropped, which the scale estimate needs (it is built over seconds, longer than a window).
 
 #include <Eigen/Core>
 
@@ -61,6 +61,7 @@
 #include "dynavig/lie/pose4.hpp"
 #include "dynavig/object/box_factor.hpp"
 #include "dynavig/object/ctrv_factor.hpp"
+#include "dynavig/object/heading_factor.hpp"
 #include "dynavig/object/motion_factors.hpp"
 #include "dynavig/object/motion_state.hpp"
 #include "dynavig/object/object_feature_factor.hpp"
@@ -125,6 +126,9 @@ struct ObjectTrackerOptions {
   // turning objects (tests/system/test_object_tracker.cpp, docs/objects.md).
   Eigen::Vector4d sigma_velocity = Eigen::Vector4d(0.05, 0.5, 0.5, 0.05);
   Eigen::Vector4d k_O = Eigen::Vector4d(0.15, 0.1, 0.1, 0.0);
+  // Velocity across the heading (object/heading_factor.hpp), m/s: slip, and a yaw rate that changes between
+  // keyframes (the factor takes the heading halfway along the chord).
+  double sigma_lateral_velocity = 1.5;
   double static_sigma_position = 0.01, static_sigma_yaw = 0.002;
   double point_prior_sigma = 1.5;  // m, in O
   double gauge_sigma_position = 2.0, gauge_sigma_yaw = 0.3;
@@ -528,15 +532,16 @@ class ObjectTracker {
       State& st = track.states[k];
       const int pose_id = problem.add_parameter_block<solver::PoseManifold>(st.body_pose);
       if (only_front) problem.set_constant(pose_id);
+      // The marginalised keyframe's features are left out of its prior: with the points held they would fix
+      // the object's distance along the line of sight (the gauge s P_O -> k s P_O, p_NO - c -> k (p_NO - c))
+      // at its current value, and every slide would add that overconfident belief again, so the track kept
+      // its prior-height start (docs/objects.md: measured).
       for (const auto& f : st.features) {
+        if (only_front) break;
         auto it = track.points.find(f.id);
         if (it == track.points.end()) continue;
         const int p_id = problem.add_parameter_block<Euclidean<3>>(it->second.P_O.data());
-        if (only_front) {
-          problem.set_constant(p_id);
-        } else {
-          problem.set_eliminated(p_id);
-        }
+        problem.set_eliminated(p_id);
         const object::ObjectFeatureFactor<double> factor(camera::Pinhole<double>::normalized_plane(), T_BC_, f.xy,
                                                          options_.feature_sigma);
         // An observation the current values cannot explain (point behind the camera) would make the whole
@@ -548,6 +553,11 @@ class ObjectTracker {
       if (st.use_box) {
         const object::BoxFactor<double> factor(T_BC_, size, st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
         if (evaluable(factor, std::array<const double*, 3>{st.body_pose, st.x.data(), track.scale.data()})) problem.add_residual(factor, {pose_id, x_ids[k], s_id});
+      }
+      if (!is_static) {
+        const double dt = k + 1 < track.states.size() ? track.states[k + 1].t - track.states[k].t : 0.0;
+        problem.add_residual(object::HeadingFactor<double>(options_.sigma_lateral_velocity, velocity_in_object_frame(), dt),
+                             {x_ids[k], v_ids[k]});
       }
     }
     for (std::size_t k = 1; k < n; ++k) add_motion(problem, track, k, x_ids[k - 1], x_ids[k], v_ids[k - 1], v_ids[k]);
