@@ -16,3 +16,7 @@ if(DYNAVIG_HAVE_OPENCV)
   find_package(nlohmann_json 3 REQUIRED)
   dynavig_add_test(test_replay SOURCES test_replay.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
 endif()
+# The replay on a KITTI replica (real trajectory and object tracks, rendered images), label and RRC boxes.
+if(DYNAVIG_HAVE_OPENCV)
+  dynavig_add_test(test_replica_replay SOURCES test_replica_replay.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
+endif()

@@ -522,8 +522,9 @@ inline bool generate_replica(const ReplicaOptions& opt, ReplicaSummary* summary,
     if (progress) progress(static_cast<int>(f + 1), static_cast<int>(n));
   }
 
-  // 100 Hz IMU over the frames' span from the spline.
-  const int n_imu = static_cast<int>(std::floor(S.frame_times.back() * kImuRate + 1e-9)) + 1;
+  // 100 Hz IMU over the frames' span from the spline, the last sample at or after the last frame (an IMU
+  // that stops before it leaves that frame without a prediction; past the end the spline holds its last state).
+  const int n_imu = static_cast<int>(std::ceil(S.frame_times.back() * kImuRate - 1e-9)) + 1;
   const auto records = synthesize_imu(traj, 0.0, n_imu, 1.0 / kImuRate, opt.noise, opt.seed * 2654435761ULL + 99ULL);
   S.imu_records = n_imu;
   std::string imu_stamps;
