@@ -69,6 +69,7 @@ def main():
              "`labels` uses label_02's boxes; `rrc` the real RRC detector's boxes (Car, Pedestrian), with its misses "
              "and false positives; object identities are the label tracks matched by box overlap (IoU >= 0.5).\n")
 
+    L.append("What these figures show and what is known to be wrong with them: docs/replay.md, section \"KITTI replicas\".\n")
     L.append("## Camera\n")
     L.append("| sequence | frames | labels ATE (m) | RPE_t (m/f) | RPE_R (deg/f) | rrc ATE (m) | RPE_t (m/f) | RPE_R (deg/f) | ORB-SLAM3 stereo ATE (m) | RPE_t (m/f) | RPE_R (deg/f) |")
     L.append("|---|---|---|---|---|---|---|---|---|---|---|")
