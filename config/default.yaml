@@ -11,6 +11,16 @@ estimator:
   use_gnss: true
   # static features in the window (false: INS/GNSS only)
   use_vision: true
+  # IMU preintegration between keyframes (false: vision + GNSS with a constant-velocity model)
+  use_imu: true
+  # constant-velocity model between keyframes without an IMU (use_imu: false)
+  motion_noise:
+    # white-noise acceleration density q_a, m/s^2/sqrt(Hz); > 0
+    accel: 1.0
+    # rotation random walk density q_w, rad/sqrt(s); > 0
+    gyro: 0.2
+    # sigma tying the (unmeasured) biases of consecutive keyframes, rad/s and m/s^2; > 0
+    bias: 0.001
   # continuous-time IMU noise densities
   imu_noise:
     # gyroscope white noise sigma_g, rad/s/sqrt(Hz); > 0
@@ -49,6 +59,8 @@ estimator:
   init_sigma_roll_pitch: 0.005
   # minimum prior standard deviation of the first yaw, rad; > 0
   init_sigma_yaw: 0.005
+  # without an IMU: prior standard deviation of the first roll and pitch (taken as zero), rad; > 0
+  init_sigma_level: 0.03
   # minimum prior standard deviation of the first velocity, m/s; > 0
   init_sigma_velocity: 0.05
   # prior standard deviation of the first gyroscope bias, rad/s; > 0

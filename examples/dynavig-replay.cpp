@@ -2,7 +2,7 @@
 // estimator (issue 8; include/dynavig/system/replay.hpp for inputs, threads and outputs).
 //
 //   dynavig-replay --data DIR --seq SSSS [--raw DIR] [--out DIR] [--detections labels|none|FILE|rrc:DIR|yolo:MODEL]
-//                  [--gnss-sigma M] [--gnss-rate HZ] [--seed N] [--mode full|no-objects|vio|ins-gnss]
+//                  [--gnss-sigma M] [--gnss-rate HZ] [--seed N] [--mode full|no-objects|vio|ins-gnss|no-imu]
 //                  [--gnss-outage BEGIN,END ...] [--gnss-outlier T,DE[,DN[,DU]] ...] [--config FILE] [--overlay] [--max-frames N] [--quiet]
 //
 // Exit status: 0 done, 1 an input or output failed (the message names the file and line), 2 bad arguments.
@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed", o.seed, "simulated GNSS: seed of its noise")->capture_default_str();
   app.add_option("--gnss-outage", outages, "GNSS outage BEGIN,END in seconds after the first frame (repeatable)");
   app.add_option("--gnss-outlier", outliers, "GNSS outlier T,DE[,DN[,DU]]: the fix nearest to T s after the first frame moved by (DE, DN, DU) m (repeatable)");
-  app.add_option("--mode", mode, "full, no-objects, vio (GNSS only initialises) or ins-gnss (no vision)")->capture_default_str();
+  app.add_option("--mode", mode, "full, no-objects, vio (GNSS only initialises), ins-gnss (no vision) or no-imu (constant-velocity model)")
+      ->capture_default_str();
   app.add_option("--max-frames", o.max_frames, "replay only the first N frames (0: all)")->capture_default_str();
   app.add_option("--config", config_path, "YAML configuration (keys of config/default.yaml; those given override the defaults)");
   app.add_flag("--overlay", o.overlay, "write annotated frames to OUT/overlay/");
@@ -56,7 +57,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   if (!system::parse_replay_mode(mode, &o.mode)) {
-    std::cerr << "dynavig-replay: unknown --mode '" << mode << "' (full, no-objects, vio, ins-gnss)\n";
+    std::cerr << "dynavig-replay: unknown --mode '" << mode << "' (full, no-objects, vio, ins-gnss, no-imu)\n";
     return 2;
   }
   if (!(o.gnss_sigma > 0) || !(o.gnss_rate > 0) || o.max_frames < 0) {

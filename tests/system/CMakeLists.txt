@@ -20,3 +20,7 @@ endif()
 if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_test(test_replica_replay SOURCES test_replica_replay.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
 endif()
+# The no-IMU ablation (constant-velocity model, GNSS-only initialisation) through the replay on dynavig-sim urban.
+if(DYNAVIG_HAVE_OPENCV)
+  dynavig_add_test(test_no_imu SOURCES test_no_imu.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
+endif()

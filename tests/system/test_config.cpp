@@ -157,6 +157,7 @@ TEST_CASE("every member of the option structs is configured") {
   CHECK(f.members[""] == field_count<SystemConfig>());
   CHECK(f.members["estimator"] == field_count<system::EstimatorOptions>() - 2);
   CHECK(f.members["estimator.imu_noise"] == field_count<imu::ImuNoise<double>>());
+  CHECK(f.members["estimator.motion_noise"] == field_count<motion::ConstantVelocityNoise<double>>());
   CHECK(f.members["frontend"] == field_count<frontend::FrontendConfig>() - 3);
   CHECK(f.members["objects"] == field_count<system::ObjectTrackerOptions>());
   CHECK(f.members["objects.motion_state"] == field_count<object::MotionStateOptions<double>>());

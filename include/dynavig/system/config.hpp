@@ -111,6 +111,14 @@ void visit_config(V& v, EstimatorOptions& o) {
   v.value("window_size", o.window_size, at_least(2), "keyframes in the sliding window");
   v.value("use_gnss", o.use_gnss, any_value(), "GNSS positions in the window (false: VIO, GNSS only initialises)");
   v.value("use_vision", o.use_vision, any_value(), "static features in the window (false: INS/GNSS only)");
+  v.value("use_imu", o.use_imu, any_value(),
+          "IMU preintegration between keyframes (false: vision + GNSS with a constant-velocity model)");
+  v.group("motion_noise", "constant-velocity model between keyframes without an IMU (use_imu: false)", [&] {
+    v.value("accel", o.motion_noise.accel, positive(), "white-noise acceleration density q_a, m/s^2/sqrt(Hz)");
+    v.value("gyro", o.motion_noise.gyro, positive(), "rotation random walk density q_w, rad/sqrt(s)");
+    v.value("bias", o.motion_noise.bias, positive(),
+            "sigma tying the (unmeasured) biases of consecutive keyframes, rad/s and m/s^2");
+  });
   v.group("imu_noise", "continuous-time IMU noise densities", [&] {
     v.value("gyro_noise", o.imu_noise.gyro_noise, positive(), "gyroscope white noise sigma_g, rad/s/sqrt(Hz)");
     v.value("accel_noise", o.imu_noise.accel_noise, positive(), "accelerometer white noise sigma_a, m/s^2/sqrt(Hz)");
@@ -140,6 +148,8 @@ void visit_config(V& v, EstimatorOptions& o) {
   v.value("init_sigma_roll_pitch", o.init_sigma_roll_pitch, positive(),
           "minimum prior standard deviation of the first state's roll and pitch, rad");
   v.value("init_sigma_yaw", o.init_sigma_yaw, positive(), "minimum prior standard deviation of the first yaw, rad");
+  v.value("init_sigma_level", o.init_sigma_level, positive(),
+          "without an IMU: prior standard deviation of the first roll and pitch (taken as zero), rad");
   v.value("init_sigma_velocity", o.init_sigma_velocity, positive(),
           "minimum prior standard deviation of the first velocity, m/s");
   v.value("init_sigma_gyro_bias", o.init_sigma_gyro_bias, positive(),

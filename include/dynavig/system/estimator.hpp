@@ -28,6 +28,14 @@
 // estimation); static objects' points become map points with their observations, and an object that
 // starts moving again takes its features back.
 //
+// No IMU (use_imu = false, issue 8's ablation): a constant-velocity motion factor
+// (motion/constant_velocity_factor.hpp) between consecutive keyframes takes the IMU factor's place (also in
+// the marginalisation), IMU samples are ignored, a new keyframe's pose is fitted to the map before the window's
+// solve (align_newest()), frames between keyframes take the model's smoothed mean between the two
+// (between_keyframes()), and the first state comes from the GNSS fixes alone: position from the fix, velocity from the
+// first difference of fixes, yaw = atan2(v_n, v_e), roll = pitch = 0 (a ground vehicle taken as level).
+// The biases stay in the states (one layout for both modes) at their prior's zero, tied by the motion factor.
+
 // Outputs are fixed-lag: a frame's estimate is final when its keyframe leaves the window (or at finish()),
 // non-keyframes are predicted with the IMU from their keyframe's final state. latest() gives the
 // current filter-like estimate for online use.
@@ -54,6 +62,7 @@
 #include "dynavig/imu/nav_state_prior.hpp"
 #include "dynavig/imu/preintegration.hpp"
 #include "dynavig/imu/split_nav_state.hpp"
+#include "dynavig/motion/constant_velocity_factor.hpp"
 #include "dynavig/solver/marginalization.hpp"
 #include "dynavig/solver/solver.hpp"
 #include "dynavig/system/object_tracker.hpp"
@@ -64,6 +73,13 @@ struct EstimatorOptions {
   int window_size = 10;   // keyframes
   bool use_gnss = true;   // false: VIO (GNSS only initialises)
   bool use_vision = true;
+  // false: no IMU (vision + GNSS): a constant-velocity model between keyframes, initialisation from GNSS alone.
+  bool use_imu = true;
+  // The constant-velocity model without an IMU (q_a, q_w, the biases' tie); the defaults allow a car's
+  // ~1 m/s velocity change and ~0.2 rad heading change per second at one sigma.
+  motion::ConstantVelocityNoise<double> motion_noise{1.0, 0.2, 1e-3};
+  // Without an IMU the first roll and pitch are taken as zero: their prior sigma, rad (slopes, body roll).
+  double init_sigma_level = 0.03;
   camera::Pinhole<double> camera;  // rectified image intrinsics (pixels)
   SE3d T_BC;                       // camera in body
   imu::ImuNoise<double> imu_noise;
@@ -143,6 +159,7 @@ class Estimator {
 
   // IMU samples in time order (repaired upstream; a sample not later than the previous is ignored).
   void add_imu(const imu::ImuSample<double>& sample) {
+    if (!options_.use_imu) return;
     if (!imu_.empty() && !(sample.t > imu_.back().t)) return;
     if (!sample.gyro.allFinite() || !sample.acc.allFinite()) return;
     imu_.push_back(sample);
@@ -203,6 +220,7 @@ class Estimator {
   using ImuResidual = imu::SplitNavState<imu::ImuFactor<double>>;
   using GnssResidual = imu::SplitNavState<gnss::GnssFactor<double>>;
   using PriorResidual = imu::SplitNavState<imu::NavStatePrior<double>>;
+  using MotionResidual = imu::SplitNavState<motion::ConstantVelocityFactor<double>>;
 
   // A frame after a keyframe that is not one itself: the IMU preintegrated from the keyframe, propagated
   // from the keyframe's final state when it is released (or the keyframe's state repeated when the frame was
@@ -310,6 +328,7 @@ class Estimator {
     const Fix& fb = fixes_[first + 1];
     const Fix& fc = fixes_[first + n - 1];
     if (!(fb.m.t > fa.m.t) || !(fc.m.t > fb.m.t)) return false;
+    if (!options_.use_imu) return initialize_without_imu(first);
     // Starting guess: roll and pitch from the accelerometer's gravity direction, yaw from the first two
     // fixes, speed from their distance.
     const Eigen::Vector3d v_ab = (fb.m.p_N - fa.m.p_N) / (fb.m.t - fa.m.t);
@@ -396,11 +415,47 @@ class Estimator {
     Eigen::Matrix<double, 15, 1> sigma;
     sigma << 2.0 * cov.diagonal().head<3>().cwiseSqrt(), sigma_rp, sigma_rp, sigma_yaw, Eigen::Vector3d::Constant(sigma_v),
         Eigen::Vector3d::Constant(options_.init_sigma_gyro_bias), Eigen::Vector3d::Constant(options_.init_sigma_accel_bias);
+    return start_from(fa.frame, x0, sigma);
+  }
+
+  // Without an IMU: the first state from the fixes alone. Position: the first fix (its sigma). Velocity: the
+  // first difference v_ab = (p_b - p_a) / (t_b - t_a), the mean over [t_a, t_b]; it differs from v(t_a) by
+  // about half the change to the next difference v_bc, so its sigma per axis is the fixes' noise
+  // sqrt(s_a^2 + s_b^2) / (t_b - t_a) plus |v_bc - v_ab| / 2 (floored by init_sigma_velocity). Yaw =
+  // atan2(v_n, v_e) with sigma |sigma_v horizontal| / horizontal speed (floored by init_sigma_yaw); roll =
+  // pitch = 0 with init_sigma_level.
+  bool initialize_without_imu(std::size_t first) {
+    const Fix& fa = fixes_[first];
+    const Fix& fb = fixes_[first + 1];
+    const Fix& fc = fixes_[first + 2];
+    const double dt_ab = fb.m.t - fa.m.t, dt_bc = fc.m.t - fb.m.t;
+    const Eigen::Vector3d v_ab = (fb.m.p_N - fa.m.p_N) / dt_ab, v_bc = (fc.m.p_N - fb.m.p_N) / dt_bc;
+    const double speed = v_ab.head<2>().norm();
+    if (!v_ab.allFinite() || !v_bc.allFinite() || !(speed > 0.5)) return reject_fixes_through(first);
+    const Eigen::Vector3d noise = (fa.m.sigma.cwiseAbs2() + fb.m.sigma.cwiseAbs2()).cwiseSqrt() / dt_ab;
+    const Eigen::Vector3d sigma_v =
+        (noise + 0.5 * (v_bc - v_ab).cwiseAbs()).cwiseMax(Eigen::Vector3d::Constant(options_.init_sigma_velocity));
+    const double sigma_yaw = std::max(options_.init_sigma_yaw, sigma_v.head<2>().norm() / speed);
+    NavState<double> x0;
+    x0.p = fa.m.p_N;
+    x0.R = SO3d(Eigen::Quaterniond(Eigen::AngleAxisd(std::atan2(v_ab.y(), v_ab.x()), Eigen::Vector3d::UnitZ())));
+    x0.v = v_ab;
+    x0.bg.setZero();
+    x0.ba.setZero();
+    Eigen::Matrix<double, 15, 1> sigma;
+    sigma << fa.m.sigma, options_.init_sigma_level, options_.init_sigma_level, sigma_yaw, sigma_v,
+        Eigen::Vector3d::Constant(options_.init_sigma_gyro_bias), Eigen::Vector3d::Constant(options_.init_sigma_accel_bias);
+    return start_from(fa.frame, x0, sigma);
+  }
+
+  // Starts the window at the frame of the first fix used, with state x0 and its prior sigmas; the buffered
+  // frames before it are skipped, the later ones processed.
+  bool start_from(int first_frame, const NavState<double>& x0, const Eigen::Matrix<double, 15, 1>& sigma) {
     first_prior_.emplace(imu::NavStatePrior<double>(x0, sigma));
     latest_ = x0;
     initialized_ = true;
     // Frames before the first fix used cannot be estimated; the rest go through the window.
-    while (!buffer_.empty() && buffer_.front().frame < fa.frame) {
+    while (!buffer_.empty() && buffer_.front().frame < first_frame) {
       skip(buffer_.front(), "before initialisation (earlier than the first GNSS fix used)");
       buffer_.pop_front();
     }
@@ -408,7 +463,7 @@ class Estimator {
     pending.swap(buffer_);
     fixes_.clear();
     for (auto& f : pending) {
-      if (f.frame == fa.frame) {
+      if (f.frame == first_frame) {
         start_window(f, x0);
       } else {
         process(f);
@@ -448,19 +503,23 @@ class Estimator {
       return;
     }
     const NavState<double> x_last = state_of(last);
-    imu::Preintegration<double> pim(x_last.bg, x_last.ba, options_.imu_noise);
-    if (imu_.empty() || imu_.front().t > last.t || imu_.back().t < f.t || !pim.integrate_interval(imu_, last.t, f.t)) {
-      skip(f, "no IMU samples up to the frame time");
-      return;
+    std::optional<imu::Preintegration<double>> pim;
+    if (options_.use_imu) {
+      pim.emplace(x_last.bg, x_last.ba, options_.imu_noise);
+      if (imu_.empty() || imu_.front().t > last.t || imu_.back().t < f.t || !pim->integrate_interval(imu_, last.t, f.t)) {
+        skip(f, "no IMU samples up to the frame time");
+        return;
+      }
     }
-    const NavState<double> predicted = pim.predict(x_last, options_.gravity);
+    const NavState<double> predicted =
+        pim ? pim->predict(x_last, options_.gravity) : motion::ConstantVelocityFactor<double>::predict(x_last, f.t - last.t);
     latest_ = predicted;
     const bool keyframe = f.keyframe || (f.gnss && options_.use_gnss);
     if (!keyframe) {
       Follower follower;
       follower.frame = f.frame;
       follower.t = f.t;
-      follower.from_keyframe.emplace(std::move(pim));
+      follower.from_keyframe = std::move(pim);
       last.followers.push_back(std::move(follower));
       return;
     }
@@ -468,7 +527,7 @@ class Estimator {
     kf->frame = f.frame;
     kf->t = f.t;
     set_state(*kf, predicted);
-    kf->from_previous.emplace(std::move(pim));
+    kf->from_previous = std::move(pim);
     if (options_.use_gnss && f.gnss) {
       GnssMeasurement g = *f.gnss;
       g.p_N += predicted.v * (f.t - g.t);  // to the frame time (zero when the fix is at the frame)
@@ -482,10 +541,49 @@ class Estimator {
     window_.push_back(std::move(kf));
     ++stats_.keyframes;
     if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
+    if (!options_.use_imu) align_newest();
     triangulate_new();
     remove_outliers();  // new views of known points that do not fit (behind the camera, moved) stay out
     optimize();
     if (int(window_.size()) > options_.window_size) marginalize_oldest();
+  }
+
+  // Without an IMU the constant-velocity prediction keeps the previous keyframe's attitude, off by the turn
+  // since (0.1 rad at 0.3 rad/s over 0.35 s: ~70 px), so the outlier check before the window's solve would
+  // drop the new keyframe's every view. Its pose and velocity are first fitted alone to the points already
+  // triangulated (Huber), the previous keyframe held, the motion factor and its fix as priors.
+  void align_newest() {
+    const int K = int(window_.size());
+    if (K < 2) return;
+    Keyframe& kf = *window_.back();
+    Keyframe& prev = *window_[K - 2];
+    solver::Problem<double> problem;
+    const int prev_pose = problem.add_parameter_block<solver::PoseManifold>(prev.pose.data());
+    const int prev_sb = problem.add_parameter_block<solver::Euclidean<9>>(prev.speed_bias.data());
+    problem.set_constant(prev_pose);
+    problem.set_constant(prev_sb);
+    const int pose = problem.add_parameter_block<solver::PoseManifold>(kf.pose.data());
+    const int sb = problem.add_parameter_block<solver::Euclidean<9>>(kf.speed_bias.data());
+    problem.add_residual(MotionResidual(motion::ConstantVelocityFactor<double>(kf.t - prev.t, options_.motion_noise)),
+                         {prev_pose, prev_sb, pose, sb});
+    if (kf.gnss) problem.add_residual(GnssResidual(gnss::GnssFactor<double>::from_sigmas(kf.gnss->p_N, kf.gnss->sigma)), {pose, sb});
+    const auto loss = solver::Loss<double>::huber(options_.huber_pixels / options_.pixel_sigma);
+    int views = 0;
+    for (const auto& f : kf.features) {
+      auto it = landmarks_.find(f.id);
+      if (it == landmarks_.end() || !it->second.triangulated) continue;
+      if (problem.block_id(it->second.P.data()) >= 0) continue;  // a repeated id
+      const int pid = problem.add_parameter_block<solver::Euclidean<3>>(it->second.P.data());
+      problem.set_constant(pid);
+      problem.add_residual(camera::ReprojectionFactor<double>(options_.camera, options_.T_BC, f.pixel, options_.pixel_sigma), {pose, pid}, loss);
+      ++views;
+    }
+    if (views < 6) return;  // too few for an attitude: the window's solve starts from the prediction
+    solver::SolverOptions sopt;
+    sopt.max_iterations = options_.max_iterations;
+    sopt.function_tolerance = 1e-9;
+    solver::Solver<double> solver;
+    solver.solve(problem, sopt);
   }
 
   // Observations of each feature id in the window: (keyframe index, pixel).
@@ -545,6 +643,11 @@ class Estimator {
     }
     for (int k = 1; k < K && (!only_oldest || k == 1); ++k) {
       Keyframe& kf = *window_[k];
+      if (!options_.use_imu) {
+        problem.add_residual(MotionResidual(motion::ConstantVelocityFactor<double>(kf.t - window_[k - 1]->t, options_.motion_noise)),
+                             {pose_id(k - 1), sb_id(k - 1), pose_id(k), sb_id(k)});
+        continue;
+      }
       const auto& sb = window_[k - 1]->speed_bias;
       kf.from_previous->relinearise_if_needed(Eigen::Vector3d(sb[3], sb[4], sb[5]), Eigen::Vector3d(sb[6], sb[7], sb[8]));
       problem.add_residual(ImuResidual(imu::ImuFactor<double>(*kf.from_previous, options_.gravity)),
@@ -704,6 +807,20 @@ class Estimator {
     for (const std::int64_t id : revoked) landmarks_.erase(id);
   }
 
+  // Without an IMU, a frame between keyframes i and j (s = dt / T of the way): the constant-velocity
+  // model's smoothed mean given both states, the cubic Hermite curve through (p_i, v_i) and (p_j, v_j) (the
+  // white-noise-acceleration posterior mean between two known states), and R_i Exp(s Log(R_i^T R_j)) (the
+  // rotation random walk's). Extrapolating from i alone would keep R_i through a turn.
+  static NavState<double> between_keyframes(const NavState<double>& xi, const NavState<double>& xj, double dt, double T) {
+    if (!(T > 0)) return xi;
+    const double s = dt / T, s2 = s * s, s3 = s2 * s;
+    NavState<double> x = xi;
+    x.p = (2 * s3 - 3 * s2 + 1) * xi.p + (s3 - 2 * s2 + s) * T * xi.v + (3 * s2 - 2 * s3) * xj.p + (s3 - s2) * T * xj.v;
+    x.v = (6 * s2 - 6 * s) / T * xi.p + (3 * s2 - 4 * s + 1) * xi.v + (6 * s - 6 * s2) / T * xj.p + (3 * s2 - 2 * s) * xj.v;
+    x.R = xi.R * SO3d::exp(s * (xi.R.inverse() * xj.R).log());
+    return x;
+  }
+
   // Emits the oldest keyframe and its followers as final estimates and removes it (and its object states).
   void release_oldest() {
     if (tracker_) tracker_->remove_oldest_keyframe();
@@ -715,7 +832,13 @@ class Estimator {
       FrameEstimate f;
       f.frame = follower.frame;
       f.t = follower.t;
-      const NavState<double> xf = follower.from_keyframe ? follower.from_keyframe->predict(x, options_.gravity) : x;
+      NavState<double> xf = x;
+      if (follower.from_keyframe) {
+        xf = follower.from_keyframe->predict(x, options_.gravity);
+      } else if (!options_.use_imu && follower.skipped.empty()) {
+        xf = window_.size() > 1 ? between_keyframes(x, state_of(*window_[1]), follower.t - kf.t, window_[1]->t - kf.t)
+                                : motion::ConstantVelocityFactor<double>::predict(x, follower.t - kf.t);
+      }
       f.T_NB = SE3d(xf.R, xf.p);
       f.v_N = xf.v;
       f.estimated = follower.skipped.empty();

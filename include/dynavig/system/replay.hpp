@@ -65,8 +65,8 @@
 namespace dynavig::system {
 
 // full: vision + IMU + GNSS + objects; no-objects: object features dropped; vio: GNSS only initialises;
-// ins-gnss: no vision.
-enum class ReplayMode { kFull, kNoObjects, kVio, kInsGnss };
+// ins-gnss: no vision; no-imu: vision + GNSS + objects, a constant-velocity model in the IMU's place.
+enum class ReplayMode { kFull, kNoObjects, kVio, kInsGnss, kNoImu };
 
 inline const char* to_string(ReplayMode m) {
   switch (m) {
@@ -74,12 +74,13 @@ inline const char* to_string(ReplayMode m) {
     case ReplayMode::kNoObjects: return "no-objects";
     case ReplayMode::kVio: return "vio";
     case ReplayMode::kInsGnss: return "ins-gnss";
+    case ReplayMode::kNoImu: return "no-imu";
   }
   return "full";
 }
 
 inline bool parse_replay_mode(const std::string& s, ReplayMode* m) {
-  for (ReplayMode c : {ReplayMode::kFull, ReplayMode::kNoObjects, ReplayMode::kVio, ReplayMode::kInsGnss}) {
+  for (ReplayMode c : {ReplayMode::kFull, ReplayMode::kNoObjects, ReplayMode::kVio, ReplayMode::kInsGnss, ReplayMode::kNoImu}) {
     if (s == to_string(c)) {
       *m = c;
       return true;
@@ -450,7 +451,7 @@ inline FrameMeasurement measurement(const FrontendOutput& out, const ReplayInput
       if (f.object_id < 0) m.features.push_back({f.id, f.pixel});
     }
   }
-  if (o.mode == ReplayMode::kFull || o.mode == ReplayMode::kVio) {
+  if (o.mode == ReplayMode::kFull || o.mode == ReplayMode::kVio || o.mode == ReplayMode::kNoImu) {
     const auto& cam = in.camera;
     for (const auto& fo : out.frame.objects) {
       if (fo.motion == frontend::MotionState::kStatic) continue;  // its features are static ones already
@@ -550,7 +551,8 @@ inline io::Result<ReplayResult> run_replay(const ReplayOptions& o, const ReplayI
   eo.T_BC = in.T_BC;
   eo.use_gnss = o.mode != ReplayMode::kVio;
   eo.use_vision = o.mode != ReplayMode::kInsGnss;
-  const bool track_objects = o.mode == ReplayMode::kFull || o.mode == ReplayMode::kVio;
+  eo.use_imu = o.mode != ReplayMode::kNoImu;
+  const bool track_objects = o.mode == ReplayMode::kFull || o.mode == ReplayMode::kVio || o.mode == ReplayMode::kNoImu;
   Estimator estimator(eo, track_objects ? std::optional<ObjectTrackerOptions>(o.config.objects) : std::nullopt);
 
   frontend::FrontendConfig fc = o.config.frontend;
