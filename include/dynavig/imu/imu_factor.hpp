@@ -44,7 +44,6 @@ class ImuFactor {
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Vector15 = Eigen::Matrix<Scalar, 15, 1>;
   using Matrix15 = Eigen::Matrix<Scalar, 15, 15>;
-  using RowMatrix15 = Eigen::Matrix<Scalar, 15, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
   static constexpr int kP = 0, kR = 3, kV = 6, kBg = 9, kBa = 12;
 
@@ -137,24 +136,7 @@ class ImuFactor {
 
   // The solver's concept: blocks[0], blocks[1] are 16-ambient NavStates; row-major 15 x 15 Jacobians.
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State si = State::from_ambient(blocks[0]);
-    const State sj = State::from_ambient(blocks[1]);
-    const bool want_i = jacobians && jacobians[0], want_j = jacobians && jacobians[1];
-    Vector15 r;
-    Matrix15 Ji, Jj;
-    if (!evaluate(si, sj, &r, want_i ? &Ji : nullptr, want_j ? &Jj : nullptr)) return false;
-    // Named maps: `Eigen::Map<V>(residual) = r;` would parse as a declaration of a variable `residual`.
-    Eigen::Map<Vector15> r_out(residual);
-    r_out = r;
-    if (want_i) {
-      Eigen::Map<RowMatrix15> J_out(jacobians[0]);
-      J_out = Ji;
-    }
-    if (want_j) {
-      Eigen::Map<RowMatrix15> J_out(jacobians[1]);
-      J_out = Jj;
-    }
-    return true;
+    return evaluate_state_pair(*this, blocks, residual, jacobians);
   }
 
   // Covariance in residual order [p, R, v, bg, ba], and L^-1.

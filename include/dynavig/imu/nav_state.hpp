@@ -90,4 +90,32 @@ struct NavState {
 using NavStated = NavState<double>;
 using NavStatef = NavState<float>;
 
+// The solver's residual concept (solver/residual.hpp) for a 15-residual factor between two NavState blocks
+// (ambient 16, row-major 15 x 15 tangent Jacobians), from the factor's
+// `evaluate(const NavState&, const NavState&, r, J_i, J_j)`: the IMU and constant-velocity factors share it.
+template <typename Factor, typename Scalar>
+bool evaluate_state_pair(const Factor& factor, const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) {
+  using Vector15 = Eigen::Matrix<Scalar, 15, 1>;
+  using Matrix15 = Eigen::Matrix<Scalar, 15, 15>;
+  using RowMatrix15 = Eigen::Matrix<Scalar, 15, 15, Eigen::RowMajor>;
+  const NavState<Scalar> si = NavState<Scalar>::from_ambient(blocks[0]);
+  const NavState<Scalar> sj = NavState<Scalar>::from_ambient(blocks[1]);
+  const bool want_i = jacobians && jacobians[0], want_j = jacobians && jacobians[1];
+  Vector15 r;
+  Matrix15 Ji, Jj;
+  if (!factor.evaluate(si, sj, &r, want_i ? &Ji : nullptr, want_j ? &Jj : nullptr)) return false;
+  // Named maps: `Eigen::Map<V>(residual) = r;` would parse as a declaration of a variable `residual`.
+  Eigen::Map<Vector15> r_out(residual);
+  r_out = r;
+  if (want_i) {
+    Eigen::Map<RowMatrix15> J_out(jacobians[0]);
+    J_out = Ji;
+  }
+  if (want_j) {
+    Eigen::Map<RowMatrix15> J_out(jacobians[1]);
+    J_out = Jj;
+  }
+  return true;
+}
+
 }  // namespace dynavig

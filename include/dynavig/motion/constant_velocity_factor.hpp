@@ -51,7 +51,6 @@ class ConstantVelocityFactor {
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Vector15 = Eigen::Matrix<Scalar, 15, 1>;
   using Matrix15 = Eigen::Matrix<Scalar, 15, 15>;
-  using RowMatrix15 = Eigen::Matrix<Scalar, 15, 15, Eigen::RowMajor>;
   static constexpr int kP = State::kP, kR = State::kR, kV = State::kV, kBg = State::kBg, kBa = State::kBa;
 
   // dt > 0 and positive, finite noise densities; otherwise valid() is false and evaluate() fails.
@@ -116,23 +115,7 @@ class ConstantVelocityFactor {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State si = State::from_ambient(blocks[0]);
-    const State sj = State::from_ambient(blocks[1]);
-    const bool want_i = jacobians && jacobians[0], want_j = jacobians && jacobians[1];
-    Vector15 r;
-    Matrix15 Ji, Jj;
-    if (!evaluate(si, sj, &r, want_i ? &Ji : nullptr, want_j ? &Jj : nullptr)) return false;
-    Eigen::Map<Vector15> r_out(residual);
-    r_out = r;
-    if (want_i) {
-      Eigen::Map<RowMatrix15> J_out(jacobians[0]);
-      J_out = Ji;
-    }
-    if (want_j) {
-      Eigen::Map<RowMatrix15> J_out(jacobians[1]);
-      J_out = Jj;
-    }
-    return true;
+    return evaluate_state_pair(*this, blocks, residual, jacobians);
   }
 
   // The constant-velocity prediction of state j from state i (mean of the model): p + v dt, R, v, biases.
