@@ -749,11 +749,10 @@ TEST_CASE("replica: real KITTI 0003 and 0005 rendered, ground truth copied, boxe
     return;
   }
   // Both sequences whole, without writing images (render = false writes everything else a rendered run
-  // writes: the copies, time stamps, IMU): byte-identical copies and the IMU over the whole drive. Boxes and
-  // texture over 0003's 144 frames and 0005's first 40, the latter on frames rendered in memory exactly as
-  // generate_replica renders them (photometric() is the identity at its defaults, PNG is lossless; the
+  // writes: the copies, time stamps, IMU): byte-identical copies, the IMU, the boxes and the texture over the
+  // whole drive, the texture on frames rendered in memory exactly as generate_replica renders them (photometric() is the identity at its defaults, PNG is lossless; the
   // replica determinism test checks written frames against this in-memory render).
-  for (const auto& [seq, checked] : std::vector<std::pair<std::string, std::size_t>>{{"0003", 0}, {"0005", 40}}) {
+  for (const std::string seq : {"0003", "0005"}) {
     ReplicaOptions o;
     o.kitti_dir = kitti.string();
     o.seq = seq;
@@ -777,77 +776,119 @@ TEST_CASE("replica: real KITTI 0003 and 0005 rendered, ground truth copied, boxe
     REQUIRE(stamps.size() == n);
     for (std::size_t k = 0; k < n; ++k) CHECK(stamps[k] == src_stamps[k]);
 
-    // Rendered boxes against label_02's 2-D boxes: silhouettes of the labelled boxes (all faces, no depth
-    // test, so occlusion does not count), bounded, against the annotated box, where not truncated.
+    // Boxes against label_02's 2-D boxes, where not truncated, in two steps that together say the rendered
+    // objects' boxes are the annotated ones:
+    // (1) the labelled 3-D box as the renderer draws it (its silhouette: all faces, no depth test, so
+    //     occlusion does not count) covers exactly the pixels whose centres lie inside the convex hull of its
+    //     8 corners projected with P2: an independent path (P2 and T_C0_N, not the renderer's camera);
+    // (2) the box of that exact projection has IoU >= 0.9 with label_02's box.
+    // The rendered box itself is known only to the pixel: it is reported, not bounded, because each of its
+    // edges moves by up to half a pixel, which alone can take a w x w box below IoU 0.9 when (1 - 1/w)^2 < 0.9,
+    // i.e. under 20 px.
     Renderer renderer(rs.calib);
     const SE3<double> T_B_C2 = SE3<double>(Eigen::Matrix4d(T_C2_B_exact(rs.calib))).inverse();
-    double min_iou = 1.0, sum_iou = 0.0, min_iou_proj = 1.0, worst_render = 0.0;
-    int compared = 0, below = 0, below_proj = 0, leaving = 0;
+    double min_iou = 1.0, sum_iou = 0.0, min_iou_proj = 1.0, widest_below = 0.0;
+    int compared = 0, below = 0, below_proj = 0, leaving = 0, raster_mismatch = 0;
     cv::Mat mask(renderer.height(), renderer.width(), CV_8U);
-    const std::size_t n_checked = checked > 0 ? std::min(checked, n) : n;
-    for (std::size_t f = 0; f < n_checked; ++f) {
+    const auto iou_of = [](const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+      const double ix = std::max(0.0, std::min(a[2], b[2]) - std::max(a[0], b[0]));
+      const double iy = std::max(0.0, std::min(a[3], b[3]) - std::max(a[1], b[1]));
+      const double uni = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy;
+      return uni > 0 ? ix * iy / uni : 0.0;
+    };
+    for (std::size_t f = 0; f < n; ++f) {
       const SE3<double> T_CN = (rs.poses[f].T_NB * T_B_C2).inverse();
+      const Eigen::Matrix4d T_C0_N = rs.calib.T_C0_B() * rs.poses[f].T_NB.inverse().matrix();
       for (const ReplicaObject& ob : rs.objects[f]) {
         if (!ob.labelled || ob.truncated != 0) continue;
-        std::vector<Triangle> tris;
-        std::vector<Surface> surfaces;
-        add_box(tris, surfaces, ob.p_N, ob.axes_N, ob.l, ob.w, ob.h, Surface());
-        mask.setTo(0);
-        renderer.coverage(tris, T_CN, mask);
-        cv::Rect r = cv::boundingRect(mask);
-        if (r.area() == 0) continue;
-        // pixel extents -> continuous box: pixel i covers [i - 0.5, i + 0.5]
-        const Eigen::Vector4d rendered(r.x - 0.5, r.y - 0.5, r.x + r.width - 0.5, r.y + r.height - 0.5);
-        // the exact projection of the labelled 3-D box with P2
+        std::vector<Eigen::Vector2d> corners;
         Eigen::Vector4d projected(1e9, 1e9, -1e9, -1e9);
-        const Eigen::Matrix4d T_C0_N = rs.calib.T_C0_B() * rs.poses[f].T_NB.inverse().matrix();
         for (int k = 0; k < 8; ++k) {
           const Eigen::Vector3d c = ob.p_N + ((k & 1) ? 0.5 : -0.5) * ob.l * ob.axes_N.col(0) +
                                     ((k & 2) ? 0.5 : -0.5) * ob.w * ob.axes_N.col(1) + ((k & 4) ? ob.h : 0.0) * ob.axes_N.col(2);
           const Eigen::Vector3d x = rs.calib.P[2] * (T_C0_N * c.homogeneous());
-          projected[0] = std::min(projected[0], x.x() / x.z()), projected[2] = std::max(projected[2], x.x() / x.z());
-          projected[1] = std::min(projected[1], x.y() / x.z()), projected[3] = std::max(projected[3], x.y() / x.z());
+          corners.emplace_back(x.x() / x.z(), x.y() / x.z());
+          projected.head<2>() = projected.head<2>().cwiseMin(corners.back());
+          projected.tail<2>() = projected.tail<2>().cwiseMax(corners.back());
         }
-        auto iou_of = [](const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
-          const double ix = std::max(0.0, std::min(a[2], b[2]) - std::max(a[0], b[0]));
-          const double iy = std::max(0.0, std::min(a[3], b[3]) - std::max(a[1], b[1]));
-          const double uni = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix * iy;
-          return uni > 0 ? ix * iy / uni : 0.0;
-        };
         // KITTI flags some boxes cut by the image border as untruncated: leave out every box whose
         // projection leaves the image
         if (projected[0] < 0 || projected[1] < 0 || projected[2] > 1241 || projected[3] > 374) {
           ++leaving;
           continue;
         }
-        // the renderer draws the labelled box where P2 puts it: the first/last covered pixel centre is
-        // within half a pixel of the true extreme
-        const double dev = (rendered - projected).cwiseAbs().maxCoeff();
-        CHECK(dev <= 0.5 + 1e-9);
-        worst_render = std::max(worst_render, dev);
+        // (1) convex hull (Andrew's monotone chain, counter-clockwise), then the extreme pixel centres inside
+        // it, counted inside when within 1e-6 px of an edge (outer) or only when 1e-6 px inside (inner): the
+        // rasteriser's first/last covered pixel must lie between the two.
+        std::sort(corners.begin(), corners.end(), [](const auto& p, const auto& q) { return p.x() < q.x() || (p.x() == q.x() && p.y() < q.y()); });
+        const auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& p, const Eigen::Vector2d& q) {
+          return (p - o).x() * (q - o).y() - (p - o).y() * (q - o).x();
+        };
+        std::vector<Eigen::Vector2d> hull(16);
+        std::size_t h = 0;
+        for (int pass = 0; pass < 2; ++pass) {
+          const std::size_t start = h;
+          for (std::size_t i = 0; i < corners.size(); ++i) {
+            const Eigen::Vector2d& p = pass == 0 ? corners[i] : corners[corners.size() - 1 - i];
+            while (h >= start + 2 && cross(hull[h - 2], hull[h - 1], p) <= 0) --h;
+            hull[h++] = p;
+          }
+          --h;  // the last point of each chain starts the other
+        }
+        hull.resize(h);
+        const auto extent = [&](double eps) {
+          Eigen::Vector4i e(1 << 30, 1 << 30, -1, -1);
+          for (int y = static_cast<int>(std::floor(projected[1])); y <= static_cast<int>(std::ceil(projected[3])); ++y)
+            for (int x = static_cast<int>(std::floor(projected[0])); x <= static_cast<int>(std::ceil(projected[2])); ++x) {
+              bool inside = true;
+              for (std::size_t i = 0; i < hull.size() && inside; ++i) {
+                const Eigen::Vector2d& p = hull[i];
+                const Eigen::Vector2d& q = hull[(i + 1) % hull.size()];
+                inside = cross(p, q, Eigen::Vector2d(x, y)) / (q - p).norm() >= eps;
+              }
+              if (inside) e = Eigen::Vector4i(std::min(e[0], x), std::min(e[1], y), std::max(e[2], x), std::max(e[3], y));
+            }
+          return e;
+        };
+        const Eigen::Vector4i outer = extent(-1e-6), inner = extent(1e-6);
+        std::vector<Triangle> tris;
+        std::vector<Surface> surfaces;
+        add_box(tris, surfaces, ob.p_N, ob.axes_N, ob.l, ob.w, ob.h, Surface());
+        mask.setTo(0);
+        renderer.coverage(tris, T_CN, mask);
+        const cv::Rect r = cv::boundingRect(mask);
+        if (r.area() == 0 || outer[2] < 0) continue;
+        const Eigen::Vector4i drawn(r.x, r.y, r.x + r.width - 1, r.y + r.height - 1);
+        const bool exact = drawn[0] >= outer[0] && drawn[0] <= inner[0] && drawn[1] >= outer[1] && drawn[1] <= inner[1] &&
+                           drawn[2] <= outer[2] && drawn[2] >= inner[2] && drawn[3] <= outer[3] && drawn[3] >= inner[3];
+        raster_mismatch += !exact;
+        // (2) and the report: pixel extents -> continuous box (pixel i covers [i - 0.5, i + 0.5])
+        const Eigen::Vector4d rendered(r.x - 0.5, r.y - 0.5, r.x + r.width - 0.5, r.y + r.height - 0.5);
         const double iou = iou_of(rendered, ob.box);
         const double iou_proj = iou_of(projected, ob.box);
         min_iou_proj = std::min(min_iou_proj, iou_proj);
-        min_iou = std::min(min_iou, iou), sum_iou += iou, ++compared, below += iou < 0.9;
         below_proj += iou_proj < 0.9;
+        min_iou = std::min(min_iou, iou), sum_iou += iou, ++compared, below += iou < 0.9;
+        if (iou < 0.9) widest_below = std::max(widest_below, std::min(projected[2] - projected[0], projected[3] - projected[1]));
       }
     }
-    CHECK(compared > 50);
-    CHECK(below == 0);
-    MESSAGE(seq << ": " << n << " frames (no images) in " << secs << " s, "
-                << rs.interpolated << " boxes interpolated across gaps; over " << n_checked << " frames, IoU with label_02 over " << compared
-                << " untruncated boxes (" << leaving << " more leave the image): min " << min_iou << ", mean " << sum_iou / std::max(compared, 1) << ", " << below
-                << " below 0.9 (exact P2 projection: min " << min_iou_proj << ", " << below_proj
-                << " below 0.9); rendered vs projected extents within " << worst_render << " px");
+    CHECK(compared > 300);
+    CHECK(raster_mismatch == 0);
+    CHECK(below_proj == 0);
+    MESSAGE(seq << ": " << n << " frames (no images) in " << secs << " s, " << rs.interpolated
+                << " boxes interpolated across gaps; over all frames, " << compared << " untruncated boxes (" << leaving
+                << " more leave the image): rasterised exactly as P2 projects them in " << compared - raster_mismatch
+                << "; IoU of the exact projection with label_02: min " << min_iou_proj << ", " << below_proj
+                << " below 0.9; of the rendered (pixel) box: min " << min_iou << ", mean " << sum_iou / std::max(compared, 1) << ", "
+                << below << " below 0.9" << (below > 0 ? ", all on boxes at most " + std::to_string(widest_below) + " px on their shorter side" : std::string()));
 
     // Trackable texture in every rendered frame.
     int min_corners = 1 << 30;
-    const std::size_t n_tex = n_checked;
     std::vector<Triangle> dyn;
     std::vector<Surface> surfaces;
     cv::Mat image, grey;
     const auto r0 = std::chrono::steady_clock::now();
-    for (std::size_t f = 0; f < n_tex; ++f) {
+    for (std::size_t f = 0; f < n; ++f) {
       replica_frame_geometry(rs, f, o.seed, dyn, surfaces);
       renderer.render({&rs.world.triangles, &dyn}, surfaces, (rs.poses[f].T_NB * T_B_C2).inverse(), image);
       cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
@@ -857,8 +898,8 @@ TEST_CASE("replica: real KITTI 0003 and 0005 rendered, ground truth copied, boxe
     }
     const double render_secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - r0).count();
     CHECK(min_corners >= 300);
-    MESSAGE(seq << ": at least " << min_corners << " Shi-Tomasi corners in every one of " << n_tex << " frames (render + corners "
-                << 1e3 * render_secs / n_tex << " ms/frame)");
+    MESSAGE(seq << ": at least " << min_corners << " Shi-Tomasi corners in every one of " << n << " frames (render + corners "
+                << 1e3 * render_secs / n << " ms/frame)");
 
     // The 100 Hz IMU is the exact derivative of the C2 spline through the oxts poses.
     // (1) the spline passes through every frame's oxts pose;
