@@ -43,7 +43,7 @@ class CholmodSolver final : public ReducedSystemSolver<Scalar> {
   CholmodSolver(const CholmodSolver&) = delete;
   CholmodSolver& operator=(const CholmodSolver&) = delete;
 
-  bool solve(const MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
+  bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
     if (!factor_) return false;
     auto* values = static_cast<double*>(S_->x);
     for (int col = 0; col < pattern_.size; ++col) {

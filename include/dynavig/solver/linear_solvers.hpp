@@ -11,9 +11,12 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
+
+#include "dynavig/solver/parallel.hpp"
 
 namespace dynavig::solver {
 
@@ -83,24 +86,61 @@ class ReducedSystemSolver {
   using VectorX = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
   virtual ~ReducedSystemSolver() = default;
   // Factorises S (lower triangle of `S_lower`) and solves S x = rhs; false if S is not positive definite.
-  virtual bool solve(const MatrixX& S_lower, const VectorX& rhs, VectorX& x) = 0;
+  // The dense back end factorises in place: S_lower's lower triangle is overwritten.
+  virtual bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) = 0;
 };
 
+// Right-looking blocked Cholesky in place on the lower triangle (as Eigen's LLT: per panel of kPanel
+// columns, L11 = chol(A11), L21 = A21 L11^-T, A22 -= L21 L21^T), with the trailing update cut into column
+// strips of kPanel that run on the thread pool. The strips and the order of every sum depend on the size
+// only, so the factor is bit-identical for any thread count. No copy of S (Eigen's LLT copies it and
+// reads its rows for an L1 norm the solver does not use).
 template <typename Scalar>
 class DenseSolver final : public ReducedSystemSolver<Scalar> {
  public:
   using typename ReducedSystemSolver<Scalar>::MatrixX;
   using typename ReducedSystemSolver<Scalar>::VectorX;
-  explicit DenseSolver(int size) : llt_(size) {}
-  bool solve(const MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
-    llt_.compute(S_lower);
-    if (llt_.info() != Eigen::Success || !pivots_well_conditioned<Scalar>(llt_.matrixLLT().diagonal())) return false;
-    x = llt_.solve(rhs);
+  explicit DenseSolver(int size, ThreadPool* pool = nullptr, int num_threads = 1)
+      : size_(size), pool_(pool), num_threads_(num_threads) {}
+  bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
+    if (!factorize(S_lower)) return false;
+    const auto L = S_lower.template triangularView<Eigen::Lower>();
+    if (!pivots_well_conditioned<Scalar>(S_lower.diagonal())) return false;
+    x = L.solve(rhs);
+    L.adjoint().solveInPlace(x);
     return x.allFinite();
   }
 
  private:
-  Eigen::LLT<MatrixX, Eigen::Lower> llt_;
+  static constexpr int kPanel = 48;
+
+  bool factorize(MatrixX& A) const {
+    const int n = size_;
+    for (int k = 0; k < n; k += kPanel) {
+      const int bs = std::min(kPanel, n - k), rs = n - k - bs;
+      Eigen::Ref<MatrixX> A11 = A.block(k, k, bs, bs);
+      if (Eigen::internal::llt_inplace<Scalar, Eigen::Lower>::unblocked(A11) >= 0) return false;
+      if (rs == 0) break;
+      auto A21 = A.block(k + bs, k, rs, bs);
+      A11.template triangularView<Eigen::Lower>().adjoint().template solveInPlace<Eigen::OnTheRight>(A21);
+      const int strips = (rs + kPanel - 1) / kPanel;
+      parallel_for_chunks(pool_, num_threads_, strips, 1, [&](int begin, int end) {
+        for (int strip = begin; strip < end; ++strip) {
+          const int j = strip * kPanel, w = std::min(kPanel, rs - j);
+          const int r0 = k + bs + j;
+          A.block(r0, r0, w, w).template selfadjointView<Eigen::Lower>().rankUpdate(A21.middleRows(j, w), Scalar(-1));
+          if (rs - j - w > 0) {
+            A.block(r0 + w, r0, rs - j - w, w).noalias() -= A21.bottomRows(rs - j - w) * A21.middleRows(j, w).transpose();
+          }
+        }
+      });
+    }
+    return true;
+  }
+
+  int size_;
+  ThreadPool* pool_;
+  int num_threads_;
 };
 
 template <typename Scalar>
@@ -120,7 +160,7 @@ class SimplicialSolver final : public ReducedSystemSolver<Scalar> {
     S_.makeCompressed();
     ldlt_.analyzePattern(S_);
   }
-  bool solve(const MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
+  bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
     // The compressed matrix stores the pattern's entries in the same column-major order.
     Scalar* values = S_.valuePtr();
     for (int col = 0; col < pattern_.size; ++col) {

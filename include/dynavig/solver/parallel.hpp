@@ -58,6 +58,10 @@ class ThreadPool {
     start_.notify_all();
     drain();
     std::unique_lock<std::mutex> lock(mutex_);
+    // Every chunk is taken: helpers that have not woken up yet (descheduled on a busy machine) are not
+    // waited for; they find helpers_wanted_ at 0 and go back to sleep. Only those inside drain() are.
+    busy_ -= helpers_wanted_;
+    helpers_wanted_ = 0;
     done_.wait(lock, [this] { return busy_ == 0; });
   }
 

@@ -455,7 +455,7 @@ class Solver {
     const int n = layout_.reduced_size;
     LinearSolverType type = options.linear_solver;
     if (type == LinearSolverType::kDense || (type == LinearSolverType::kAuto && n <= options.dense_max_size)) {
-      linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
+      linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n, pool_.get(), options.num_threads);
       return LinearSolverType::kDense;
     }
     // Block pattern of S: pairs coupled by a residual or by a shared point.
@@ -496,7 +496,7 @@ class Solver {
     if (type == LinearSolverType::kAuto) {
       const double density = lower_entries / (0.5 * double(n) * double(n + 1));
       if (density >= options.dense_min_density) {
-        linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n);
+        linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n, pool_.get(), options.num_threads);
         return LinearSolverType::kDense;
       }
       type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSimplicial;
@@ -541,7 +541,7 @@ class Solver {
     // thread; each H block sums its residuals in (group, index) order whatever the cut.
     const int parts = num_parts();
     const std::vector<int> bounds = row_ranges(parts);
-    parallel_for_chunks(pool_.get(), parts, parts, 1, [&](int begin, int end) {
+    parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
         for_each_pose_block_in(lo, hi, [&](int off, int size) {
@@ -655,7 +655,7 @@ class Solver {
     const int ld = int(S_.rows());
     const int parts = num_parts();
     const std::vector<int> bounds = row_ranges(parts);
-    parallel_for_chunks(pool_.get(), parts, parts, 1, [&](int begin, int end) {
+    parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
         for_each_pose_block_in(lo, hi, [&](int off, int t) {
@@ -756,12 +756,15 @@ class Solver {
     }
   }
 
-  // Row ranges for the passes over residuals and points: one per thread, but none below ~4096 pose
-  // pairs or residuals each (a thread costs more than it saves there). The cut never changes results.
+  // Row ranges for the passes over residuals and points: four per thread, taken dynamically, so a thread
+  // the OS deschedules on a busy machine leaves its share to the others instead of holding up the stage;
+  // none below ~4096 pose pairs or residuals each (a range costs more than it saves there). The cut never
+  // changes results.
   int num_parts() const {
+    if (options_.num_threads <= 1) return 1;
     double total = 0;
     for (double w : row_work_) total += w;
-    return std::max(1, std::min({options_.num_threads, int(pose_blocks_.size()), int(total / 4096.0)}));
+    return std::max(1, std::min({4 * options_.num_threads, int(pose_blocks_.size()), int(total / 4096.0)}));
   }
 
   static std::size_t packed_index(int row_rank, int col_rank) {
