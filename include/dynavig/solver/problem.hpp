@@ -200,11 +200,17 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 
   static bool jacobians_finite(const Scalar* out, Scalar* const* jacobians) {
     (void)out;
-    for (int k = 0; k < K; ++k) {
-      if (!jacobians[k]) continue;
-      if (!Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>(jacobians[k], M * R::kTangentSizes[k]).allFinite()) return false;
+    return jacobians_finite_from<0>(jacobians);
+  }
+  // Fixed sizes per block (unrolled), not one runtime-sized loop per block.
+  template <int k>
+  static bool jacobians_finite_from(Scalar* const* jacobians) {
+    if constexpr (k == K) {
+      return true;
+    } else {
+      if (jacobians[k] && !Eigen::Map<const Eigen::Matrix<Scalar, M * R::kTangentSizes[k], 1>>(jacobians[k]).allFinite()) return false;
+      return jacobians_finite_from<k + 1>(jacobians);
     }
-    return true;
   }
 
   // H block (row block of k, column block of m) += J_k^T J_m for each free m with offset <= offset of k.
@@ -261,7 +267,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   // rows j.. of column j only, for a diagonal block (H is read through its lower triangle; the upper part of
   // its diagonal blocks is left stale).
   template <int Tk, int Tm, bool kLower, int J = 0, typename Block>
-  static void add_columns(Block& block, const Eigen::Matrix<Scalar, Tk, M>& JkT, const Eigen::Matrix<Scalar, M, Tm>& Jm) {
+  static EIGEN_ALWAYS_INLINE void add_columns(Block& block, const Eigen::Matrix<Scalar, Tk, M>& JkT, const Eigen::Matrix<Scalar, M, Tm>& Jm) {
     if constexpr (J < Tm) {
       constexpr int first = kLower ? J : 0;
       block.col(J).template tail<Tk - first>().noalias() += JkT.template bottomRows<Tk - first>() * Jm.col(J);

@@ -20,12 +20,23 @@
 #include <chrono>
 #include <cmath>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "dynavig/solver/cholmod_backend.hpp"
 #include "dynavig/solver/linear_solvers.hpp"
 #include "dynavig/solver/parallel.hpp"
 #include "dynavig/solver/problem.hpp"
+
+// Run-time AVX2 dispatch of the Schur pass (GCC / Clang on x86 only; a build for AVX2 or for another
+// architecture compiles the one path it has).
+#if !defined(DYNAVIG_SOLVER_AVX2_DISPATCH)
+#if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__)) && !defined(__AVX2__)
+#define DYNAVIG_SOLVER_AVX2_DISPATCH 1
+#else
+#define DYNAVIG_SOLVER_AVX2_DISPATCH 0
+#endif
+#endif
 
 namespace dynavig::solver {
 
@@ -619,7 +630,6 @@ class Solver {
   template <int T>
   bool eliminate_points_sized(Scalar lambda) {
     using BlockW = Eigen::Matrix<Scalar, T, 3>;
-    using BlockS = Eigen::Matrix<Scalar, T, T>;
     const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
     point_ok_.assign(std::size_t(num_chunks), 1);
     parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
@@ -665,32 +675,23 @@ class Solver {
         });
         // Fixed T: the coupled blocks of these rows move into packed_ (contiguous T x T blocks) for the pass.
         if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, true);
-        for (int p = 0; p < num_points_; ++p) {
-          const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
-          const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
-          const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
-          for (int a = 0; a < count; ++a) {
-            const PointEntry& ea = entries[a];
-            if (ea.offset < lo) continue;
-            if (ea.offset >= hi) break;
-            const int t = T == Eigen::Dynamic ? ea.tangent : T;
-            // Y_a = W_a (V + lambda D)^-1: from Y_ (dynamic sizes) or formed here (fixed T, saving a pass
-            // over memory); the same arithmetic either way.
-            BlockW Ya_local;
-            if constexpr (T != Eigen::Dynamic) {
-              Ya_local.noalias() = Eigen::Map<const BlockW>(W_.data() + ea.slot) * Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
-            }
-            Eigen::Map<const BlockW> Ya(T != Eigen::Dynamic ? Ya_local.data() : Y_.data() + ea.slot, t, 3);
-            Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset, t).noalias() += Ya * gp;
-            for (int c = 0; c <= a; ++c) {
-              const PointEntry& ec = entries[c];
-              Eigen::Map<const BlockW> Wc(W_.data() + ec.slot, ec.tangent, 3);
-              if constexpr (T != Eigen::Dynamic) {
-                Eigen::Map<BlockS> block(packed_.data() + packed_index(ea.rank, ec.rank) * std::size_t(T * T));
-                if (c < a) schur_block_update<T, false>(block.data(), Ya_local.data(), Wc.data());
-                else schur_block_update<T, true>(block.data(), Ya_local.data(), Wc.data());
-              } else {
-                schur_update(t, ec.tangent, S_.data() + ea.offset + std::size_t(ec.offset) * ld, ld, Ya.data(), Wc.data());
+        if constexpr (T != Eigen::Dynamic) {
+          schur_points_fixed<T>(lo, hi);
+        } else {
+          for (int p = 0; p < num_points_; ++p) {
+            const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
+            const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
+            const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
+            for (int a = 0; a < count; ++a) {
+              const PointEntry& ea = entries[a];
+              if (ea.offset < lo) continue;
+              if (ea.offset >= hi) break;
+              const int t = ea.tangent;
+              Eigen::Map<const BlockW> Ya(Y_.data() + ea.slot, t, 3);
+              Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset, t).noalias() += Ya * gp;
+              for (int c = 0; c <= a; ++c) {
+                const PointEntry& ec = entries[c];
+                schur_update(t, ec.tangent, S_.data() + ea.offset + std::size_t(ec.offset) * ld, ld, Ya.data(), W_.data() + ec.slot);
               }
             }
           }
@@ -700,6 +701,100 @@ class Solver {
     });
     return true;
   }
+
+  // The Schur pass over every point for the rows [lo, hi) of S, uniform tangent T, into packed_. In double,
+  // on x86 CPUs with AVX2 (checked at run time; the binary stays portable), the same pass runs compiled for
+  // AVX2 with a 4-wide block kernel: the same operations in the same order, no FMA, so the result is
+  // bit-identical to the SSE2 path.
+  template <int T>
+  void schur_points_fixed(int lo, int hi) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (std::is_same_v<Scalar, double>) {
+      if (cpu_has_avx2()) {
+        schur_points_avx2<T>(lo, hi);
+        return;
+      }
+    }
+#endif
+    schur_points_body<T, false>(lo, hi);
+  }
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  static bool cpu_has_avx2() {
+    static const bool has = __builtin_cpu_supports("avx2");
+    return has;
+  }
+  template <int T>
+  __attribute__((target("avx2"))) void schur_points_avx2(int lo, int hi) {
+    schur_points_body<T, true>(lo, hi);
+  }
+#endif
+
+  // kWide: the AVX2 block kernel (double only) instead of the Eigen column kernel; both compute
+  // (y0 w0 + y1 w1) + y2 w2 per entry and subtract it.
+  template <int T, bool kWide>
+  EIGEN_ALWAYS_INLINE void schur_points_body(int lo, int hi) {
+    using BlockW = Eigen::Matrix<Scalar, T, 3>;
+    for (int p = 0; p < num_points_; ++p) {
+      const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
+      const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
+      const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
+      for (int a = 0; a < count; ++a) {
+        const PointEntry& ea = entries[a];
+        if (ea.offset < lo) continue;
+        if (ea.offset >= hi) break;
+        // Y_a = W_a (V + lambda D)^-1, formed here (saving a pass over memory).
+        BlockW Ya;
+        Ya.noalias() = Eigen::Map<const BlockW>(W_.data() + ea.slot) * Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
+        Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset).noalias() += Ya * gp;
+        for (int c = 0; c <= a; ++c) {
+          const PointEntry& ec = entries[c];
+          Scalar* block = packed_.data() + packed_index(ea.rank, ec.rank) * std::size_t(T * T);
+          const Scalar* Wc = W_.data() + ec.slot;
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+          if constexpr (kWide) {
+            if (c < a) schur_block_update_avx2<T, false>(block, Ya.data(), Wc);
+            else schur_block_update_avx2<T, true>(block, Ya.data(), Wc);
+          } else
+#endif
+          {
+            if (c < a) schur_block_update<T, false>(block, Ya.data(), Wc);
+            else schur_block_update<T, true>(block, Ya.data(), Wc);
+          }
+        }
+      }
+    }
+  }
+
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  // schur_block_update on 4-wide AVX2 vectors (GCC vector extensions; the compiler does not vectorise the
+  // scalar loop well inside the pass). Per column j: rows in chunks of 4 and scalar rows at the end. kLower
+  // (diagonal blocks) skips the chunks and rows wholly above row j; a chunk that straddles it also
+  // updates entries of the upper part, which is never read (see schur_block_update).
+  using Packet4 = double __attribute__((vector_size(32)));
+  template <int T, bool kLower, int J = 0>
+  __attribute__((target("avx2"))) static inline void schur_block_update_avx2(double* block, const double* Y, const double* W) {
+    if constexpr (J < T) {
+      const double w0 = W[J], w1 = W[T + J], w2 = W[2 * T + J];
+      double* column = block + J * T;
+      constexpr int kChunks = T / 4;
+      for (int c = 0; c < kChunks; ++c) {
+        if (kLower && 4 * c + 4 <= J) continue;
+        Packet4 y0, y1, y2, s;
+        __builtin_memcpy(&y0, Y + 4 * c, sizeof(Packet4));
+        __builtin_memcpy(&y1, Y + T + 4 * c, sizeof(Packet4));
+        __builtin_memcpy(&y2, Y + 2 * T + 4 * c, sizeof(Packet4));
+        __builtin_memcpy(&s, column + 4 * c, sizeof(Packet4));
+        s -= (y0 * w0 + y1 * w1) + y2 * w2;
+        __builtin_memcpy(column + 4 * c, &s, sizeof(Packet4));
+      }
+      for (int i = 4 * kChunks; i < T; ++i) {
+        if (kLower && i < J) continue;
+        column[i] -= (Y[i] * w0 + Y[T + i] * w1) + Y[2 * T + i] * w2;
+      }
+      schur_block_update_avx2<T, kLower, J + 1>(block, Y, W);
+    }
+  }
+#endif
 
   // S block (rows x cols at S, leading dimension ld) -= Y W^T for column-major Y (rows x 3) and W (cols x 3):
   // fixed-size kernels for the tangent sizes of the project's blocks (4 object pose or velocity, 6 pose,
