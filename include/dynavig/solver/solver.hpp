@@ -767,7 +767,7 @@ class Solver {
 
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
   // schur_block_update on 4-wide AVX2 vectors (GCC vector extensions; the compiler does not vectorise the
-  // scalar loop well inside the pass). Per column j: rows in chunks of 4 and scalar rows at the end. kLower
+  // scalar loop well inside the pass). Per column j: rows in chunks of 4, then a pair, then a scalar row. kLower
   // (diagonal blocks) skips the chunks and rows wholly above row j; a chunk that straddles it also
   // updates entries of the upper part, which is never read (see schur_block_update).
   using Packet4 = double __attribute__((vector_size(32)));
@@ -787,7 +787,20 @@ class Solver {
         s -= (y0 * w0 + y1 * w1) + y2 * w2;
         __builtin_memcpy(column + 4 * c, &s, sizeof(Packet4));
       }
-      for (int i = 4 * kChunks; i < T; ++i) {
+      constexpr int kPair = 4 * kChunks;  // rows kPair, kPair + 1 as one 2-wide vector when both exist
+      if constexpr (T - kPair >= 2) {
+        if (!kLower || kPair + 2 > J) {
+          using Packet2 = double __attribute__((vector_size(16)));
+          Packet2 y0, y1, y2, s;
+          __builtin_memcpy(&y0, Y + kPair, sizeof(Packet2));
+          __builtin_memcpy(&y1, Y + T + kPair, sizeof(Packet2));
+          __builtin_memcpy(&y2, Y + 2 * T + kPair, sizeof(Packet2));
+          __builtin_memcpy(&s, column + kPair, sizeof(Packet2));
+          s -= (y0 * w0 + y1 * w1) + y2 * w2;
+          __builtin_memcpy(column + kPair, &s, sizeof(Packet2));
+        }
+      }
+      for (int i = T - kPair >= 2 ? kPair + 2 : kPair; i < T; ++i) {
         if (kLower && i < J) continue;
         column[i] -= (Y[i] * w0 + Y[T + i] * w1) + Y[2 * T + i] * w2;
       }
