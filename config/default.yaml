@@ -156,6 +156,12 @@ frontend:
   motion_min_features: 3
   # motion state: keyframes used; >= 2
   motion_window: 10
+  # motion state from the boxes: frames used; >= 2
+  motion_box_frames: 20
+  # motion state from the boxes: box edge noise, px; > 0
+  motion_box_sigma_px: 2.0
+  # motion state from the boxes: how far the part of an object its box sees moves as the view changes, m; > 0
+  motion_box_extent: 0.5
   # stage times in the front-end thread's CPU time instead of wall clock (benchmarks)
   cpu_stage_times: false
 

@@ -117,8 +117,10 @@ TEST_CASE("sim: object ids are consistent with the true objects in >= 95% of obj
 TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp over the keyframes)") {
   const SimClip& clip = urban_clip();
   Frontend fe(clip.config());
-  // N: an object is judged once it has been seen for this many frames (enough keyframes with parallax).
-  const int N = 10;
+  // N: an object is judged once it has been seen for this many frames: the box classifier needs boxes over
+  // at least 1 s with camera poses (the pose of a frame arrives after it) that pin its scale down, the
+  // feature classifier three keyframes (one every <= 0.5 s) with parallax.
+  const int N = 20;
   std::map<int, int> seen;
   int parked = 0, parked_static = 0, parked_moving = 0, moving = 0, moving_moving = 0, moving_static = 0;
   for (int f = 0; f < int(clip.gray.size()); ++f) {
@@ -146,9 +148,9 @@ TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp ove
   CHECK(parked > 50);
   CHECK(parked_moving == 0);
   CHECK(parked_static > 0);
-  // Issue 6 asks for 95% correct. Not met: the classifier leaves most car-frames unknown (too few features
-  // with parallax on the small, plain boxes) and calls the lead car, which drives at the ego's speed,
-  // static (its rays meet consistently: the monocular degeneracy of co-moving objects).
+  // Issue 6 asks for 95% correct. Not met: far parked cars stay unknown for seconds (their boxes do not pin
+  // the scale down, their features lack parallax), and a car coming the other way on a parallel lane fits a
+  // static point at a slowly drifting scale: it is called static for a frame before the scale gives it away.
   WARN_MESSAGE(correct >= 0.95, "motion state correct in " << correct << " of car-frames, issue 6 asks for 0.95");
 }
 
@@ -282,13 +284,13 @@ TEST_CASE("seeded corruption of detections: deterministic per frame, does what i
   CHECK(same[17].x2 == 200.0);
 }
 
-TEST_CASE("sim stationary: the ego at rest keeps its tracks, keyframes come by time only, no motion verdicts") {
+TEST_CASE("sim stationary: the ego at rest keeps its tracks, keyframes come by time only, no wrong motion verdicts") {
   // At rest the static set has no flow (RANSAC is skipped: F is undetermined), features live on, the
-  // parallax and tracked-ratio rules stay silent; without parallax the classifier has nothing to go on.
+  // parallax and tracked-ratio rules stay silent.
   const SimClip clip = test::make_sim_clip("stationary", 16, 2.0);
   Frontend fe(clip.config());
   std::set<std::int64_t> first;
-  int keyframes = 0, verdicts = 0;
+  int keyframes = 0, verdicts = 0, wrong = 0;
   double last_keyframe = 0;
   for (int f = 0; f < int(clip.gray.size()); ++f) {
     const double t = clip.times[std::size_t(f)];
@@ -301,7 +303,13 @@ TEST_CASE("sim stationary: the ego at rest keeps its tracks, keyframes come by t
       if (f > 0) CHECK((t - last_keyframe >= 0.5 && t - last_keyframe < 0.5 + 0.1103));
       last_keyframe = t, ++keyframes;
     }
-    for (const auto& o : out.objects) verdicts += o.motion != MotionState::kUnknown;
+    for (const auto& o : out.objects) {
+      if (o.motion == MotionState::kUnknown) continue;
+      double speed = 0;
+      for (const auto& g : clip.objects[std::size_t(f)])
+        if (g.object == o.source_id) speed = g.speed;
+      ++verdicts, wrong += (o.motion == MotionState::kStatic) != (speed < 0.1);
+    }
     if (f == int(clip.gray.size()) - 1) {
       int alive = 0;
       for (const auto& g : out.features) alive += first.count(g.id) > 0;
@@ -315,7 +323,10 @@ TEST_CASE("sim stationary: the ego at rest keeps its tracks, keyframes come by t
   for (const double u : clip.times)
     if (u - last >= 0.5) ++by_time, last = u;
   CHECK(keyframes == by_time);
-  CHECK(verdicts == 0);
+  // Without parallax the features give no verdict, and the boxes no static one (they do not fix the scale);
+  // they may see an object move, and no verdict may be wrong.
+  MESSAGE("stationary: " << verdicts << " object-frames with a motion state, " << wrong << " wrong");
+  CHECK(wrong == 0);
 }
 
 TEST_CASE("sim: an object keeps its id through a gap of up to max_missed_frames, and gets a new one after") {

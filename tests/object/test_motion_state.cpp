@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <tuple>
+#include <utility>
 
 #include "dynavig/object/motion_state.hpp"
 
@@ -161,4 +163,111 @@ TEST_CASE_TEMPLATE("degenerate input gives unknown, never NaN", S, double, float
   // No tracks at all.
   result = object::classify_motion_state(bad.T_NC, std::vector<object::FeatureTrack<S>>{});
   CHECK(result.state == object::MotionState::kUnknown);
+}
+
+namespace {
+
+// The boxes of a car (prior height 1.52 m, true size `scale` times the class mean 3.91 x 1.62 x 1.52 m) moving
+// with `velocity` in N, seen from the camera of make_scene at 10 Hz: each box is the projection of the car's
+// 8 corners, each edge with normalised-plane noise sigma; depth by the prior height model. Frames where the
+// box leaves KITTI's 1242 x 375 image (the front-end drops such boxes) have no box.
+template <typename S>
+std::pair<std::vector<SE3<S>>, std::vector<object::BoxObservation<S>>> make_boxes(const Eigen::Vector3d& centre,
+                                                                                  const Eigen::Vector3d& velocity,
+                                                                                  double ego_speed, double scale,
+                                                                                  double sigma, int frames, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::vector<SE3<S>> T_NC;
+  std::vector<object::BoxObservation<S>> boxes;
+  const Eigen::Vector3d half = scale * Eigen::Vector3d(1.955, 0.81, 0.76);
+  for (int k = 0; k < frames; ++k) {
+    const double t = 0.1 * k;
+    T_NC.push_back(camera_pose<S>(Eigen::Matrix<S, 3, 1>(S(ego_speed * t), S(0), S(1.65))));
+    const SE3<double> T_CN = T_NC.back().template cast<double>().inverse();
+    double x1 = 1e9, y1 = 1e9, x2 = -1e9, y2 = -1e9;
+    bool in_front = true;
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d corner = centre + velocity * t +
+          half.cwiseProduct(Eigen::Vector3d((c & 1) ? 1 : -1, (c & 2) ? 1 : -1, (c & 4) ? 1 : -1));
+      const Eigen::Vector3d P = T_CN * corner;
+      in_front = in_front && P.z() > 1.0;
+      x1 = std::min(x1, P.x() / P.z()), x2 = std::max(x2, P.x() / P.z());
+      y1 = std::min(y1, P.y() / P.z()), y2 = std::max(y2, P.y() / P.z());
+    }
+    if (!in_front || x1 < -609.6 / 721.5 || x2 > 632.4 / 721.5 || y1 < -172.9 / 721.5 || y2 > 202.1 / 721.5) continue;
+    x1 += sigma * n01(rng), x2 += sigma * n01(rng), y1 += sigma * n01(rng), y2 += sigma * n01(rng);
+    object::BoxObservation<S> b;
+    b.frame = k, b.time = S(t);
+    b.centre = Eigen::Vector2d(0.5 * (x1 + x2), 0.5 * (y1 + y2)).cast<S>();
+    b.depth = S(1.52 / (y2 - y1));
+    b.relative_sigma = S(sigma / (y2 - y1));
+    boxes.push_back(b);
+  }
+  return {T_NC, boxes};
+}
+
+}  // namespace
+
+TEST_CASE_TEMPLATE("boxes alone: parked cars static, moving cars moving, the co-moving lead car too", S, double, float) {
+  // 2 s at 10 Hz, box edges with 1 px noise, the classifier's defaults (2 px bearing noise, 0.5 m extent).
+  // Parked cars ahead, beside the road and being passed (the box's centre ray and near face slide over the
+  // car, within the 0.5 m extent), 5 % taller or 8 % smaller than the class mean: static, with the scale
+  // recovered: it is the ratio of the ego's 20 m of travel to the change of the box depths, sigma ~0.6 m / 20 m
+  // = 0.03 (0.6 m: the depth noise along the ray, 1 px on a 40-110 px box plus the extent), 0.1 is 3 sigma.
+  for (unsigned seed = 1; seed <= 5; ++seed) {
+    for (const auto& [centre, scale] : std::vector<std::pair<Eigen::Vector3d, double>>{
+             {{30, -0.5, 0.76}, 1.05}, {{20, -4, 0.76}, 0.92}, {{28, 3.5, 0.76}, 1.0}}) {
+      const auto [T_NC, boxes] = make_boxes<S>(centre, Eigen::Vector3d::Zero(), 10.0, scale, kSigma, 21, seed);
+      const auto r = object::classify_box_motion(T_NC, boxes);
+      INFO("parked at ", centre.transpose(), " seed ", seed, ": chi2 ", r.chi2, " dof ", r.dof, " scale ", r.scale);
+      CHECK(r.state == object::MotionState::kStatic);
+      CHECK(std::abs(double(r.scale) - scale) < 0.1);
+    }
+  }
+  // The lead car at the ego's speed and at half of it (the feature classifier's blind spot, above), an
+  // oncoming car, one crossing at 5 m/s; and a car moving at 5 m/s seen from a standing ego.
+  const std::vector<std::tuple<Eigen::Vector3d, Eigen::Vector3d, double>> moving = {
+      {{15, 0, 0.76}, {10, 0, 0}, 10.0}, {{20, -3.5, 0.76}, {5, 0, 0}, 10.0}, {{40, 3.5, 0.76}, {-10, 0, 0}, 10.0},
+      {{25, -6, 0.76}, {0, 5, 0}, 10.0}, {{20, -4, 0.76}, {5, 0, 0}, 0.0}};
+  for (const auto& [centre, velocity, ego] : moving) {
+    for (unsigned seed = 1; seed <= 3; ++seed) {
+      const auto [T_NC, boxes] = make_boxes<S>(centre, velocity, ego, 1.0, kSigma, 21, seed);
+      const auto r = object::classify_box_motion(T_NC, boxes);
+      INFO("velocity ", velocity.transpose(), " ego ", ego, ": chi2 ", r.chi2, " dof ", r.dof);
+      CHECK(r.state == object::MotionState::kMoving);
+    }
+  }
+  // A parked car seen from a standing ego fits, but the boxes say nothing about its scale: unknown.
+  const auto [T_still, still] = make_boxes<S>({20, -4, 0.76}, Eigen::Vector3d::Zero(), 0.0, 1.0, kSigma, 21, 9);
+  const auto r = object::classify_box_motion(T_still, still);
+  CHECK(r.state == object::MotionState::kUnknown);
+  CHECK(r.chi2 < object::chi2_quantile_999<S>(r.dof));
+}
+
+TEST_CASE_TEMPLATE("boxes alone: short windows and bad boxes give unknown, never NaN", S, double, float) {
+  auto [T_NC, boxes] = make_boxes<S>({20, -4, 0.76}, Eigen::Vector3d::Zero(), 10.0, 1.0, kSigma, 11, 2);
+  // Consistent but over 0.5 s only (below min_span): a slow object could look like this.
+  const std::vector<object::BoxObservation<S>> short_window(boxes.begin(), boxes.begin() + 6);
+  auto r = object::classify_box_motion(T_NC, short_window);
+  CHECK(r.state == object::MotionState::kUnknown);
+  CHECK(std::isfinite(double(r.chi2)));
+  // Too few boxes.
+  r = object::classify_box_motion(T_NC, std::vector<object::BoxObservation<S>>(boxes.begin(), boxes.begin() + 4));
+  CHECK(r.state == object::MotionState::kUnknown);
+  CHECK(r.dof == 0);
+  // Non-finite or non-positive depths, NaN centres, frames out of range and non-finite poses are skipped.
+  for (std::size_t k = 0; k < boxes.size(); ++k) {
+    if (k % 4 == 0) boxes[k].depth = std::numeric_limits<S>::quiet_NaN();
+    if (k % 4 == 1) boxes[k].depth = S(-3);
+    if (k % 4 == 2) boxes[k].centre.x() = std::numeric_limits<S>::infinity();
+    if (k % 4 == 3) boxes[k].frame = 99;
+  }
+  r = object::classify_box_motion(T_NC, boxes);
+  CHECK(r.state == object::MotionState::kUnknown);
+  for (auto& T : T_NC) T.translation().x() = std::numeric_limits<S>::quiet_NaN();
+  const auto [T_ok, ok] = make_boxes<S>({20, -4, 0.76}, Eigen::Vector3d::Zero(), 10.0, 1.0, kSigma, 11, 2);
+  r = object::classify_box_motion(T_NC, ok);
+  CHECK(r.state == object::MotionState::kUnknown);
+  CHECK(std::isfinite(double(r.chi2)));
 }

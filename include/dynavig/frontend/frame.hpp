@@ -142,6 +142,11 @@ struct FrontendConfig {
   double motion_min_parallax = 0.02;  // rad
   int motion_min_features = 3;
   int motion_window = 10;          // keyframes used
+  // and from the boxes alone (classify_box_motion: prior-height depth and centre ray of each box, one static
+  // point and scale fitted), over the last motion_box_frames frames with a pose; moving when either says so
+  int motion_box_frames = 20;        // 2 s at 10 Hz
+  double motion_box_sigma_px = 2.0;  // box edge noise, px
+  double motion_box_extent = 0.5;    // m, how far the part of an object its box sees moves as the view changes
 
   bool cpu_stage_times = false;  // StageTimes in this thread's CPU time (benchmarks on a shared machine)
 };

@@ -41,6 +41,7 @@
 #include "dynavig/frontend/detections.hpp"
 #include "dynavig/frontend/frame.hpp"
 #include "dynavig/object/motion_state.hpp"
+#include "dynavig/object/prior_height.hpp"
 
 namespace dynavig::frontend {
 
@@ -161,6 +162,7 @@ struct Frontend::State {
   int keyframe_features = 0;
   std::vector<int> keyframe_frames;  // frame index of each keyframe, by sequence number
   std::map<int, SE3d> poses;         // frame index -> T_NC
+  std::map<int, std::map<int, object::BoxObservation<double>>> boxes;  // object id -> frame index -> its box
 
   explicit State(const FrontendConfig& c)
       : config(c),
@@ -503,7 +505,7 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     }
   }
 
-  // ---- motion state of the detected objects, over the keyframes with a camera pose ----
+  // ---- motion state of the detected objects: their features over the keyframes, their boxes over the frames ----
   {
     const int n_kf = int(S.keyframe_frames.size());
     const int first = std::max(0, n_kf - C.motion_window);
@@ -515,13 +517,45 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
       slot[std::size_t(k)] = int(T_NC.size());
       T_NC.push_back(it->second);
     }
-    if (first < n_kf) S.poses.erase(S.poses.begin(), S.poses.lower_bound(S.keyframe_frames[std::size_t(first)]));
+    const int first_box = out.index - C.motion_box_frames + 1;
+    const int keep = first < n_kf ? std::min(first_box, S.keyframe_frames[std::size_t(first)]) : first_box;
+    S.poses.erase(S.poses.begin(), S.poses.lower_bound(keep));
+    // Boxes by the prior height model (object/prior_height.hpp), where the box lies inside the image (a
+    // clipped box has neither its height nor its centre).
+    const object::PriorHeights<double> heights;
+    for (std::size_t d = 0; d < dets.size(); ++d) {
+      const Detection& det = dets[d];
+      if (!heights.find(object::ObjectClass(int(det.cls))) || det.x1 < 1.0 || det.y1 < 1.0 || det.x2 > S.width - 2.0 ||
+          det.y2 > S.height - 2.0)
+        continue;
+      const Eigen::Vector3d a = C.camera.unproject(Eigen::Vector2d(det.x1, det.y1));
+      const Eigen::Vector3d b = C.camera.unproject(Eigen::Vector2d(det.x2, det.y2));
+      object::BoxObservation<double> box;
+      box.time = time;
+      box.centre = 0.5 * (a + b).head<2>();
+      box.depth = heights.find(object::ObjectClass(int(det.cls)))->height / (b.y() - a.y());
+      box.relative_sigma = C.motion_box_sigma_px / (det.y2 - det.y1);
+      S.boxes[ids[d]][out.index] = box;
+    }
+    for (auto it = S.boxes.begin(); it != S.boxes.end();) {
+      it->second.erase(it->second.begin(), it->second.lower_bound(first_box));
+      it = it->second.empty() ? S.boxes.erase(it) : std::next(it);
+    }
+    std::vector<SE3d> box_T_NC;
+    std::map<int, int> box_slot;  // frame index -> index into box_T_NC
+    for (auto it = S.poses.lower_bound(first_box); it != S.poses.end(); ++it)
+      box_slot[it->first] = int(box_T_NC.size()), box_T_NC.push_back(it->second);
     object::MotionStateOptions<double> options;
     options.threshold = C.motion_threshold;
     options.min_parallax = C.motion_min_parallax;
     options.min_features = C.motion_min_features;
-    if (T_NC.size() >= 3) {
-      for (int id : ids) {
+    object::BoxMotionOptions<double> box_options;
+    box_options.sigma_bearing = C.motion_box_sigma_px / C.camera.fx;
+    box_options.sigma_extent = C.motion_box_extent;
+    for (std::size_t d = 0; d < dets.size(); ++d) {
+      const int id = ids[d];
+      object::MotionState feature_state = MotionState::kUnknown, box_state = MotionState::kUnknown;
+      if (T_NC.size() >= 3) {
         std::vector<object::FeatureTrack<double>> tracks;
         for (const auto& f : S.features) {
           if (f.object != id) continue;
@@ -530,10 +564,21 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
             if (obs.frame >= first && slot[std::size_t(obs.frame)] >= 0) track.push_back({slot[std::size_t(obs.frame)], obs.xy});
           if (track.size() >= 3) tracks.push_back(std::move(track));
         }
-        const auto r = object::classify_motion_state(T_NC, tracks, options);
-        ObjectTrackState* t = S.associator.find(id);
-        if (t && r.state != MotionState::kUnknown) t->motion = r.state;
+        feature_state = object::classify_motion_state(T_NC, tracks, options).state;
       }
+      const auto* prior = heights.find(object::ObjectClass(int(dets[d].cls)));
+      if (const auto it = S.boxes.find(id); prior && it != S.boxes.end()) {
+        std::vector<object::BoxObservation<double>> seen;
+        for (auto [index, box] : it->second)
+          if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
+        box_options.sigma_scale = prior->sigma_scale;
+        box_state = object::classify_box_motion(box_T_NC, seen, box_options).state;
+      }
+      const MotionState state = feature_state == MotionState::kMoving || box_state == MotionState::kMoving ? MotionState::kMoving
+                                : feature_state == MotionState::kStatic || box_state == MotionState::kStatic ? MotionState::kStatic
+                                                                                                               : MotionState::kUnknown;
+      ObjectTrackState* t = S.associator.find(id);
+      if (t && state != MotionState::kUnknown) t->motion = state;
     }
   }
   out.times.associate += clock.lap();

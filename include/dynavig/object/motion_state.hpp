@@ -26,6 +26,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "dynavig/lie/se3.hpp"
@@ -209,6 +210,133 @@ MotionStateResult<Scalar> classify_motion_state(const std::vector<SE3<Scalar>>& 
   if (result.features_used < std::max(1, options.min_features)) return result;
   result.statistic = motion_state_detail::median(spreads);
   result.state = result.statistic < options.threshold ? MotionState::kStatic : MotionState::kMoving;
+  return result;
+}
+
+// Motion state from an object's boxes alone (no features, no parallax needed), by the prior height model:
+// frame k's box gives a point of the object in N, c_k + s a_k, with a_k = d_k R_NC [x_k, y_k, 1] from the box
+// centre (x_k, y_k) on the normalised plane and its prior-height depth d_k = h / (y2 - y1), and s the object's
+// scale (true height / prior height), the same in every frame. A static object is one point X for all
+// frames: the weighted least-squares fit of (X, s) (s with its class prior N(1, sigma_scale^2)) leaves
+// residuals at the noise level, chi-square with 3K - 3 degrees of freedom (3K + 1 rows, 4 unknowns). Noise
+// per frame, along the ray: the depth's relative error (the box height's pixel noise over its height in
+// pixels) times the range; across it: the centre's bearing noise times the range; in every direction
+// sigma_extent, how far the part of the object the box centre ray and the box height see moves over the
+// object as the view changes. An object that moves further than that over the window breaks the fit,
+// including one driving ahead at the ego's speed (a constant box, which no static point explains). One
+// moving along the camera's path at constant speed v_o fits as a static point at scale v_c / (v_c - v_o)
+// (ego speed v_c; the same degeneracy as the features' above), so a fitted scale more than scale_sigmas
+// class spreads from 1 (a car 30 % taller or shorter than its class) also says moving: that sees cars
+// oncoming or driving at under 0.7 or over 1.3 times the ego's speed, not ones close to it.
+// kMoving when chi-square exceeds its 0.999 quantile or the scale is implausible. kStatic otherwise, when
+// the window spans at least min_span seconds (a shorter one cannot tell a slow object from a static one)
+// and the boxes pin the scale down (posterior sigma at most 0.7 of the class spread: the boxes weigh at
+// least as much as the prior), so that motion along the path would have shown as an implausible scale.
+// Else kUnknown: a far object seen for a short while, or any object seen from a standing camera (the boxes
+// then say nothing about the scale, and s -> 0, X -> camera centre explains any motion along the ray).
+template <typename Scalar>
+struct BoxObservation {
+  int frame = -1;       // index into the caller's camera poses
+  Scalar time = Scalar(0);  // s
+  Eigen::Matrix<Scalar, 2, 1> centre = Eigen::Matrix<Scalar, 2, 1>::Zero();  // box centre, normalised plane
+  Scalar depth = Scalar(0);           // prior-height depth h / (y2 - y1), m
+  Scalar relative_sigma = Scalar(0);  // relative standard deviation of depth: box height noise / height, px / px
+};
+
+template <typename Scalar>
+struct BoxMotionOptions {
+  Scalar sigma_bearing = Scalar(2.0 / 721.0);  // rad: a box centre's noise, 2 px at KITTI's focal length
+  Scalar sigma_extent = Scalar(0.5);           // m (a car is 3.9 x 1.6 m: a quarter of its length)
+  Scalar sigma_scale = Scalar(0.1);            // the class's relative height spread (prior_height.hpp)
+  Scalar scale_sigmas = Scalar(3);
+  Scalar min_span = Scalar(1.0);               // s
+  int min_boxes = 5;
+};
+
+template <typename Scalar>
+struct BoxMotionResult {
+  MotionState state = MotionState::kUnknown;
+  Scalar chi2 = Scalar(0);   // of the static fit; 0 when not fitted
+  int dof = 0;
+  Scalar scale = Scalar(0);  // the fitted s; 0 when not fitted
+  Scalar scale_sigma = Scalar(0);  // its posterior standard deviation
+};
+
+// Upper 0.999 quantile of chi-square with dof degrees of freedom (Wilson-Hilferty; within 1 % for dof >= 3).
+template <typename Scalar>
+Scalar chi2_quantile_999(int dof) {
+  const Scalar k = Scalar(dof), c = Scalar(2) / (Scalar(9) * k);
+  const Scalar t = Scalar(1) - c + Scalar(3.0902) * std::sqrt(c);
+  return k * t * t * t;
+}
+
+template <typename Scalar>
+BoxMotionResult<Scalar> classify_box_motion(const std::vector<SE3<Scalar>>& T_NC,
+                                            const std::vector<BoxObservation<Scalar>>& boxes,
+                                            const BoxMotionOptions<Scalar>& options = {}) {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
+  using Matrix4 = Eigen::Matrix<Scalar, 4, 4>;
+  using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
+  using motion_state_detail::finite;
+  BoxMotionResult<Scalar> result;
+  struct Row {
+    Vector3 c, a;
+    Matrix3 W;
+  };
+  std::vector<Row> rows;
+  Scalar t_min = std::numeric_limits<Scalar>::infinity(), t_max = -t_min;
+  for (const auto& b : boxes) {
+    if (b.frame < 0 || b.frame >= int(T_NC.size()) || !finite(T_NC[b.frame]) || !finite(b.centre) ||
+        !(b.depth > Scalar(0)) || !std::isfinite(double(b.depth)) || !(b.relative_sigma >= Scalar(0)) ||
+        !std::isfinite(double(b.time)))
+      continue;
+    Row r;
+    r.c = T_NC[b.frame].translation();
+    r.a = b.depth * motion_state_detail::ray(T_NC[b.frame], b.centre);
+    const Scalar range = r.a.norm();
+    const Vector3 u = r.a / range;
+    const Scalar e2 = options.sigma_extent * options.sigma_extent;
+    const Scalar along = b.relative_sigma * range, across = options.sigma_bearing * range;
+    r.W = u * u.transpose() / (along * along + e2) + (Matrix3::Identity() - u * u.transpose()) / (across * across + e2);
+    if (!r.W.allFinite()) continue;
+    rows.push_back(r);
+    t_min = std::min(t_min, b.time), t_max = std::max(t_max, b.time);
+  }
+  if (int(rows.size()) < std::max(2, options.min_boxes) || !(options.sigma_scale > Scalar(0))) return result;
+  // Normal equations of sum_k |X - s a_k - c_k|^2_W plus ((s - 1) / sigma_scale)^2, unknowns (X, s).
+  Matrix4 H = Matrix4::Zero();
+  Vector4 g = Vector4::Zero();
+  const Scalar w_s = Scalar(1) / (options.sigma_scale * options.sigma_scale);
+  for (const Row& r : rows) {
+    const Vector3 Wa = r.W * r.a, Wc = r.W * r.c;
+    H.template topLeftCorner<3, 3>() += r.W;
+    H.template block<3, 1>(0, 3) -= Wa;
+    H(3, 3) += r.a.dot(Wa);
+    g.template head<3>() += Wc;
+    g(3) -= r.a.dot(Wc);
+  }
+  H.template block<1, 3>(3, 0) = H.template block<3, 1>(0, 3).transpose();
+  H(3, 3) += w_s, g(3) += w_s;
+  const Eigen::LDLT<Matrix4> ldlt(H);
+  if (ldlt.info() != Eigen::Success) return result;
+  const Vector4 theta = ldlt.solve(g);
+  const Scalar scale_variance = ldlt.solve(Vector4::UnitW())(3);
+  if (!theta.allFinite() || !(scale_variance > Scalar(0))) return result;
+  Scalar chi2 = w_s * (theta(3) - Scalar(1)) * (theta(3) - Scalar(1));
+  for (const Row& r : rows) {
+    const Vector3 e = theta.template head<3>() - theta(3) * r.a - r.c;
+    chi2 += e.dot(r.W * e);
+  }
+  if (!std::isfinite(double(chi2))) return result;
+  result.chi2 = chi2, result.dof = 3 * int(rows.size()) - 3, result.scale = theta(3);
+  result.scale_sigma = std::sqrt(scale_variance);
+  using std::abs;
+  if (chi2 > chi2_quantile_999<Scalar>(result.dof) || abs(theta(3) - Scalar(1)) > options.scale_sigmas * options.sigma_scale) {
+    result.state = MotionState::kMoving;
+  } else if (t_max - t_min >= options.min_span && result.scale_sigma <= Scalar(0.7) * options.sigma_scale) {
+    result.state = MotionState::kStatic;
+  }
   return result;
 }
 

@@ -222,6 +222,10 @@ void visit_config(V& v, frontend::FrontendConfig& c) {
   v.value("motion_min_parallax", c.motion_min_parallax, angle(), "motion state: minimum ray angle, rad");
   v.value("motion_min_features", c.motion_min_features, at_least(1), "motion state: features an object needs");
   v.value("motion_window", c.motion_window, at_least(2), "motion state: keyframes used");
+  v.value("motion_box_frames", c.motion_box_frames, at_least(2), "motion state from the boxes: frames used");
+  v.value("motion_box_sigma_px", c.motion_box_sigma_px, positive(), "motion state from the boxes: box edge noise, px");
+  v.value("motion_box_extent", c.motion_box_extent, positive(),
+          "motion state from the boxes: how far the part of an object its box sees moves as the view changes, m");
   v.value("cpu_stage_times", c.cpu_stage_times, any_value(),
           "stage times in the front-end thread's CPU time instead of wall clock (benchmarks)");
 }
