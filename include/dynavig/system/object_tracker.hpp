@@ -451,9 +451,7 @@ class ObjectTracker {
       for (std::size_t i = 0; i < views.size(); ++i) {
         std::vector<Eigen::Vector2d> xy;
         for (const auto& f : views[i].obs.features) xy.push_back(f.xy);
-        if (!object::prior_height_view(views[i].T_NC, views[i].obs.box, prior, psi, xy, &pviews[i], !views[i].obs.truncated)) {
-          return false;
-        }
+        if (!object::prior_height_view(views[i].T_NC, views[i].obs.box, prior, psi, xy, &pviews[i])) return false;
         centres.push_back(pviews[i].centre_N);
         times.push_back(views[i].t);
       }
