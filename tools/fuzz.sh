@@ -79,7 +79,8 @@ if [[ -x $sim_bin ]]; then
   seed fuzz_kitti_labels "$sim/label_02/0000.txt"
   # A results file: the labels with an 18th column, the score.
   mkdir -p "$work/seeds/fuzz_detections"
-  sed 's/$/ 0.9/' "$sim/label_02/0000.txt" | head -n 200 >"$work/seeds/fuzz_detections/sim-results"
+  # head first: with pipefail, sed killed by SIGPIPE when head stops reading would fail the run (exit 141).
+  head -n 200 "$sim/label_02/0000.txt" | sed 's/$/ 0.9/' >"$work/seeds/fuzz_detections/sim-results"
   seed_euroc sim "$sim/raw/0000/oxts"
 else
   echo "fuzz: WARNING: $sim_bin not found (build it with tools/build.sh); no dynavig-sim seeds" >&2
