@@ -245,6 +245,45 @@ TEST_CASE_TEMPLATE("boxes alone: parked cars static, moving cars moving, the co-
   CHECK(r.chi2 < object::chi2_quantile_999<S>(r.dof));
 }
 
+TEST_CASE_TEMPLATE("boxes alone: the scale test is the prior's innovation against the boxes' own scale", S, double, float) {
+  // A car oncoming at 9 m/s on a lane 7 m to the left, 70 -> 44 m ahead of an ego at 8 m/s (urban clip, track
+  // 20, frames 10-25), its boxes noise-free (the sim's labels) and the classifier's 2 px noise model: it fits
+  // the boxes as a static point at scale 8 / 17 = 0.47, the prior holds the posterior near 0.8, within the
+  // prior's 3 sigma (0.24 for sigma_scale 0.081) that the earlier test used, but the innovation is > 3.3 sigma.
+  object::BoxMotionOptions<S> options;
+  options.sigma_scale = S(0.081);
+  // Noise-free boxes, the front-end's 2 px on the box height: relative_sigma = 2 px / (y2 - y1).
+  const auto with_noise_model = [](std::vector<object::BoxObservation<S>> boxes) {
+    for (auto& b : boxes) b.relative_sigma = S(2.0 / 721.5) * b.depth / S(1.52);
+    return boxes;
+  };
+  const auto [T_NC, exact] = make_boxes<S>({70, 7, 0.76}, {-9, 0, 0}, 8.0, 1.0, 0.0, 16, 1);
+  REQUIRE(exact.size() == 16);
+  const auto boxes = with_noise_model(exact);
+  const auto r = object::classify_box_motion(T_NC, boxes, options);
+  INFO("scale ", r.scale, " +- ", r.scale_sigma, ", innovation chi2 ", r.scale_chi2, ", shape chi2 ", r.chi2, " dof ", r.dof);
+  CHECK(r.state == object::MotionState::kMoving);
+  CHECK(std::abs(double(r.scale) - 1.0) < 3 * 0.081);
+  CHECK(r.chi2 < object::chi2_quantile_999<S>(r.dof));  // the shape alone does not see it
+  CHECK(r.scale_chi2 > object::chi2_quantile_999<S>(1));
+  // The innovation against the fit without a prior (sigma_scale 1e4: the boxes' own scale s_d and sigma_d):
+  // (s_d - 1)^2 / (sigma_d^2 + sigma_scale^2).
+  object::BoxMotionOptions<S> flat = options;
+  flat.sigma_scale = S(1e4);
+  const auto d = object::classify_box_motion(T_NC, boxes, flat);
+  const double s_d = double(d.scale), sigma_d = double(d.scale_sigma);
+  INFO("boxes alone: scale ", s_d, " +- ", sigma_d);
+  CHECK(std::abs(s_d - 8.0 / 17.0) < 3 * sigma_d);
+  const double innovation = (s_d - 1) * (s_d - 1) / (sigma_d * sigma_d + 0.081 * 0.081);
+  CHECK(double(r.scale_chi2) == doctest::Approx(innovation).epsilon(std::is_same_v<S, float> ? 1e-3 : 1e-6));
+  // A parked car 8 % smaller than the class mean at the same place: innovation well inside the bound.
+  const auto [T_p, parked] = make_boxes<S>({70, 7, 0.76}, Eigen::Vector3d::Zero(), 8.0, 0.92, 0.0, 16, 1);
+  const auto p = object::classify_box_motion(T_p, with_noise_model(parked), options);
+  INFO("parked: scale ", p.scale, " innovation ", p.scale_chi2);
+  CHECK(p.scale_chi2 < S(2));
+  CHECK(p.state != object::MotionState::kMoving);
+}
+
 TEST_CASE_TEMPLATE("boxes alone: short windows and bad boxes give unknown, never NaN", S, double, float) {
   auto [T_NC, boxes] = make_boxes<S>({20, -4, 0.76}, Eigen::Vector3d::Zero(), 10.0, 1.0, kSigma, 11, 2);
   // Consistent but over 0.5 s only (below min_span): a slow object could look like this.

@@ -217,21 +217,25 @@ MotionStateResult<Scalar> classify_motion_state(const std::vector<SE3<Scalar>>& 
 // frame k's box gives a point of the object in N, c_k + s a_k, with a_k = d_k R_NC [x_k, y_k, 1] from the box
 // centre (x_k, y_k) on the normalised plane and its prior-height depth d_k = h / (y2 - y1), and s the object's
 // scale (true height / prior height), the same in every frame. A static object is one point X for all
-// frames: the weighted least-squares fit of (X, s) (s with its class prior N(1, sigma_scale^2)) leaves
-// residuals at the noise level, chi-square with 3K - 3 degrees of freedom (3K + 1 rows, 4 unknowns). Noise
-// per frame, along the ray: the depth's relative error (the box height's pixel noise over its height in
-// pixels) times the range; across it: the centre's bearing noise times the range; in every direction
-// sigma_extent, how far the part of the object the box centre ray and the box height see moves over the
-// object as the view changes. An object that moves further than that over the window breaks the fit,
-// including one driving ahead at the ego's speed (a constant box, which no static point explains). One
-// moving along the camera's path at constant speed v_o fits as a static point at scale v_c / (v_c - v_o)
-// (ego speed v_c; the same degeneracy as the features' above), so a fitted scale more than scale_sigmas
-// class spreads from 1 (a car 30 % taller or shorter than its class) also says moving: that sees cars
-// oncoming or driving at under 0.7 or over 1.3 times the ego's speed, not ones close to it.
-// kMoving when chi-square exceeds its 0.999 quantile or the scale is implausible. kStatic otherwise, when
-// the window spans at least min_span seconds (a shorter one cannot tell a slow object from a static one)
-// and the boxes pin the scale down (posterior sigma at most 0.7 of the class spread: the boxes weigh at
-// least as much as the prior), so that motion along the path would have shown as an implausible scale.
+// frames: the weighted least-squares fit of (X, s) (s with its class prior N(1, sigma_scale^2)). Noise per
+// frame, along the ray: the depth's relative error (the box height's pixel noise over its height in pixels)
+// times the range; across it: the centre's bearing noise times the range; in every direction sigma_extent,
+// how far the part of the object the box centre ray and the box height see moves over the object as the
+// view changes. The fit's chi-square splits into two independent tests (the prior is one extra row on s):
+//  - shape: the boxes' residuals, chi-square with 3K - 4 degrees of freedom (3K rows, 4 unknowns): an object
+//    that moves further than the noise over the window breaks it, including one driving ahead at the ego's
+//    speed (a constant box, which no static point explains);
+//  - scale: one moving along the camera's path at constant speed v_o fits the boxes as a static point at
+//    scale v_c / (v_c - v_o) (ego speed v_c; the same degeneracy as the features' above), which only the
+//    class prior can contradict. Its test is the normalised innovation of the prior against the boxes'
+//    own scale estimate s_d (information I_d = I - I_p, I = 1 / posterior variance, I_p = 1 / sigma_scale^2):
+//    (s_d - 1)^2 / (1/I_d + 1/I_p) = I I_p (s - 1)^2 / I_d (s the posterior scale, s - 1 = I_d (s_d - 1) / I),
+//    chi-square with 1 degree of freedom. Testing the posterior s against the prior spread instead, as an
+//    earlier version did, shrinks s towards 1 by I_d / I and let a car oncoming on a parallel lane fit as
+//    static (urban clip: posterior 0.76 at I_d / I ~ 0.5, data scale 0.55).
+// kMoving when either exceeds its 0.999 quantile. kStatic otherwise, when the window spans at least min_span
+// seconds (a shorter one cannot tell a slow object from a static one) and the boxes weigh at least as much
+// as the prior on the scale (I_d >= I_p), so that motion along the path would show as an implausible scale.
 // Else kUnknown: a far object seen for a short while, or any object seen from a standing camera (the boxes
 // then say nothing about the scale, and s -> 0, X -> camera centre explains any motion along the ray).
 template <typename Scalar>
@@ -248,7 +252,6 @@ struct BoxMotionOptions {
   Scalar sigma_bearing = Scalar(2.0 / 721.0);  // rad: a box centre's noise, 2 px at KITTI's focal length
   Scalar sigma_extent = Scalar(0.5);           // m (a car is 3.9 x 1.6 m: a quarter of its length)
   Scalar sigma_scale = Scalar(0.1);            // the class's relative height spread (prior_height.hpp)
-  Scalar scale_sigmas = Scalar(3);
   Scalar min_span = Scalar(1.0);               // s
   int min_boxes = 5;
 };
@@ -256,15 +259,18 @@ struct BoxMotionOptions {
 template <typename Scalar>
 struct BoxMotionResult {
   MotionState state = MotionState::kUnknown;
-  Scalar chi2 = Scalar(0);   // of the static fit; 0 when not fitted
-  int dof = 0;
-  Scalar scale = Scalar(0);  // the fitted s; 0 when not fitted
+  Scalar chi2 = Scalar(0);   // shape test: the boxes' residuals of the static fit; 0 when not fitted
+  int dof = 0;               // its degrees of freedom, 3K - 4
+  Scalar scale = Scalar(0);  // the fitted (posterior) s; 0 when not fitted
   Scalar scale_sigma = Scalar(0);  // its posterior standard deviation
+  Scalar scale_chi2 = Scalar(0);   // scale test: the prior's normalised innovation, 1 degree of freedom
 };
 
-// Upper 0.999 quantile of chi-square with dof degrees of freedom (Wilson-Hilferty; within 1 % for dof >= 3).
+// Upper 0.999 quantile of chi-square with dof degrees of freedom (Wilson-Hilferty; within 1 % for dof >= 3;
+// exact 10.828 for dof 1, where Wilson-Hilferty gives 10.6).
 template <typename Scalar>
 Scalar chi2_quantile_999(int dof) {
+  if (dof == 1) return Scalar(10.828);
   const Scalar k = Scalar(dof), c = Scalar(2) / (Scalar(9) * k);
   const Scalar t = Scalar(1) - c + Scalar(3.0902) * std::sqrt(c);
   return k * t * t * t;
@@ -323,18 +329,21 @@ BoxMotionResult<Scalar> classify_box_motion(const std::vector<SE3<Scalar>>& T_NC
   const Vector4 theta = ldlt.solve(g);
   const Scalar scale_variance = ldlt.solve(Vector4::UnitW())(3);
   if (!theta.allFinite() || !(scale_variance > Scalar(0))) return result;
-  Scalar chi2 = w_s * (theta(3) - Scalar(1)) * (theta(3) - Scalar(1));
+  Scalar chi2(0);
   for (const Row& r : rows) {
     const Vector3 e = theta.template head<3>() - theta(3) * r.a - r.c;
     chi2 += e.dot(r.W * e);
   }
-  if (!std::isfinite(double(chi2))) return result;
-  result.chi2 = chi2, result.dof = 3 * int(rows.size()) - 3, result.scale = theta(3);
-  result.scale_sigma = std::sqrt(scale_variance);
-  using std::abs;
-  if (chi2 > chi2_quantile_999<Scalar>(result.dof) || abs(theta(3) - Scalar(1)) > options.scale_sigmas * options.sigma_scale) {
+  const Scalar info = Scalar(1) / scale_variance, info_data = info - w_s;
+  const Scalar ds = theta(3) - Scalar(1);
+  // No scale information in the boxes (I_d <= 0, a standing camera): s = 1 and nothing to test.
+  const Scalar scale_chi2 = info_data > Scalar(0) ? info * w_s * ds * ds / info_data : Scalar(0);
+  if (!std::isfinite(double(chi2)) || !std::isfinite(double(scale_chi2))) return result;
+  result.chi2 = chi2, result.dof = 3 * int(rows.size()) - 4, result.scale = theta(3);
+  result.scale_sigma = std::sqrt(scale_variance), result.scale_chi2 = scale_chi2;
+  if (chi2 > chi2_quantile_999<Scalar>(result.dof) || scale_chi2 > chi2_quantile_999<Scalar>(1)) {
     result.state = MotionState::kMoving;
-  } else if (t_max - t_min >= options.min_span && result.scale_sigma <= Scalar(0.7) * options.sigma_scale) {
+  } else if (t_max - t_min >= options.min_span && info_data >= w_s) {
     result.state = MotionState::kStatic;
   }
   return result;
