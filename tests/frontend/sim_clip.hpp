@@ -8,10 +8,13 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <cmath>
 #include <string>
 #include <vector>
 
 #include "dynavig/frontend/frame.hpp"
+#include "dynavig/object/motion_state.hpp"
+#include "dynavig/object/prior_height.hpp"
 #include "dynavig/sim/sequence.hpp"
 
 namespace dynavig::test {
@@ -52,6 +55,61 @@ struct SimClip {
     return c;
   }
 };
+
+// One frame of an object as the ground truth has it: its label box (pixels), the camera pose and time of the
+// frame, and the object's centre in N.
+struct TrueView {
+  double x1 = 0, y1 = 0, x2 = 0, y2 = 0;
+  SE3d T_NC;
+  double time = 0;
+  Eigen::Vector3d centre_N = Eigen::Vector3d::Zero();
+};
+
+// Whether the front-end's two cues can in principle tell a parked car from a moving one over `views` (the
+// frames of its motion windows, oldest first), judged on the ground truth with the noise the front-end is
+// told (image width x height). Either suffices:
+//  - boxes: over at least motion_box_frames' min_span, the true boxes (those clear of the image border, as
+//    the front-end takes them) carry at least as much information on the object's scale as its class prior
+//    (I_d >= I_p; Fisher information of the static fit of object/motion_state.hpp at motion_box_sigma_px).
+//    Below that, a car moving along the ego's path fits as a static one of another size (scale
+//    v_c / (v_c - v_o)) that the prior cannot reject: at I_d = I_p the 0.999 scale test sees only movers
+//    faster than 0.27 v_c away from the ego or 0.6 v_c towards it, and slower than that as I_d drops;
+//  - features: the object's centre is seen under a parallax of at least motion_min_parallax between the
+//    first and the last camera (below it the features' pairs are not triangulated at all).
+// An object that neither cue can judge (a car near the direction of travel whose box grows by only a few
+// box-noise units over the window) is too far to tell; its "unknown" is not an error.
+inline bool tellable(const frontend::FrontendConfig& C, int width, int height, frontend::ObjectClass cls,
+                     const std::vector<TrueView>& views) {
+  if (views.size() < 2) return false;
+  const Eigen::Vector3d a = views.front().centre_N - views.front().T_NC.translation();
+  const Eigen::Vector3d b = views.back().centre_N - views.back().T_NC.translation();
+  if (std::atan2(a.cross(b).norm(), a.dot(b)) >= C.motion_min_parallax) return true;
+  const object::PriorHeights<double> heights;
+  const auto* prior = heights.find(object::ObjectClass(int(cls)));
+  if (!prior) return false;
+  std::vector<SE3d> T_NC;
+  std::vector<object::BoxObservation<double>> boxes;
+  for (const TrueView& v : views) {
+    if (v.x1 < 1.0 || v.y1 < 1.0 || v.x2 > width - 2.0 || v.y2 > height - 2.0) continue;
+    object::BoxObservation<double> box;
+    box.frame = int(T_NC.size()), box.time = v.time;
+    const Eigen::Vector3d p = C.camera.unproject(Eigen::Vector2d(v.x1, v.y1)), q = C.camera.unproject(Eigen::Vector2d(v.x2, v.y2));
+    box.centre = 0.5 * (p + q).head<2>();
+    box.depth = prior->height / (q.y() - p.y());
+    box.relative_sigma = C.motion_box_sigma_px / (v.y2 - v.y1);
+    T_NC.push_back(v.T_NC);
+    boxes.push_back(box);
+  }
+  if (boxes.size() < 2 || boxes.back().time - boxes.front().time < object::BoxMotionOptions<double>().min_span) return false;
+  object::BoxMotionOptions<double> options;
+  options.sigma_bearing = C.motion_box_sigma_px / C.camera.fx;
+  options.sigma_extent = C.motion_box_extent;
+  options.sigma_scale = prior->sigma_scale;
+  const auto fit = object::classify_box_motion(T_NC, boxes, options);
+  if (!(fit.scale_sigma > 0)) return false;
+  const double info_prior = 1.0 / (prior->sigma_scale * prior->sigma_scale);
+  return 1.0 / (fit.scale_sigma * fit.scale_sigma) - info_prior >= info_prior;
+}
 
 // `frames` frames of `scenario` from trajectory time `t_begin` on (KITTI-like spacing), objects kept
 // when at least `min_visible` of their pixels show.

@@ -23,6 +23,7 @@
 #include "dynavig/io/kitti_oxts.hpp"
 #include "dynavig/io/kitti_timestamps.hpp"
 #include "dynavig/sim/replica.hpp"
+#include "sim_clip.hpp"
 
 #include <unistd.h>
 
@@ -238,6 +239,8 @@ TEST_CASE("sim replica of real KITTI 0001: label boxes associated, motion states
   std::map<int, std::set<int>> tracks_of_id;
   std::map<int, int> seen;
   int object_frames = 0, parked = 0, parked_static = 0, parked_moving = 0, moving = 0, moving_moving = 0, moving_static = 0;
+  int judged = 0, judged_correct = 0;
+  std::map<int, std::map<int, dynavig::test::TrueView>> views;  // track -> frame -> its true view
   const int n = int(rs.frame_times.size());
   for (int f = 0; f < n; ++f) {
     char name[32];
@@ -259,17 +262,27 @@ TEST_CASE("sim replica of real KITTI 0001: label boxes associated, motion states
       for (const auto& x : rs.objects[std::size_t(b)]) if (x.track == ob.track) pb = x.p_N;
       speed[ob.track] = b > a ? (pb - pa).norm() / (rs.frame_times[std::size_t(b)] - rs.frame_times[std::size_t(a)]) : 0.0;
     }
-    const FrontendFrame fr = fe.process(img, rs.frame_times[std::size_t(f)], dets);
-    fe.set_camera_pose(fr.index, rs.poses[std::size_t(f)].T_NB * T_B_C2);
+    const double t = rs.frame_times[std::size_t(f)];
+    const FrontendFrame fr = fe.process(img, t, dets);
+    const SE3d T_NC = rs.poses[std::size_t(f)].T_NB * T_B_C2;
+    fe.set_camera_pose(fr.index, T_NC);
     for (const FrameObject& ob : fr.objects) {
       ++ids_of_track[ob.source_id][ob.id];
       tracks_of_id[ob.id].insert(ob.source_id);
       ++object_frames;
+      for (const auto& x : rs.objects[std::size_t(f)])
+        if (x.track == ob.source_id) views[ob.source_id][f] = {ob.x1, ob.y1, ob.x2, ob.y2, T_NC, t, x.p_N + 0.5 * x.h * x.axes_N.col(2)};
       if (++seen[ob.source_id] < 10) continue;
       // labels are noisy in 3-D (KITTI's annotation jitter): parked below 0.5 m/s, moving above 2 m/s
       const double v = speed[ob.source_id];
       if (v < 0.5) ++parked, parked_static += ob.motion == MotionState::kStatic, parked_moving += ob.motion == MotionState::kMoving;
       if (v > 2.0) ++moving, moving_moving += ob.motion == MotionState::kMoving, moving_static += ob.motion == MotionState::kStatic;
+      if (v >= 0.5 && v <= 2.0) continue;
+      std::vector<dynavig::test::TrueView> window;  // as in test_frontend_sim.cpp
+      for (const auto& [g, w] : views[ob.source_id])
+        if (g > f - config.motion_box_frames && g < f) window.push_back(w);
+      if (dynavig::test::tellable(config, img.cols, img.rows, ob.cls, window))
+        ++judged, judged_correct += ob.motion == (v < 0.5 ? MotionState::kStatic : MotionState::kMoving);
     }
   }
   std::error_code ec;
@@ -285,7 +298,8 @@ TEST_CASE("sim replica of real KITTI 0001: label boxes associated, motion states
   MESSAGE("replica 0001, " << n << " frames: " << ids_of_track.size() << " cars, " << object_frames << " object-frames, id consistency "
                            << consistency << ", " << merged << " merged ids; after 10 frames: parked " << parked << " (static " << parked_static
                            << ", moving " << parked_moving << "), moving " << moving << " (moving " << moving_moving << ", static "
-                           << moving_static << ")");
+                           << moving_static << "); of the " << judged << " car-frames the cues can judge (test::tellable) "
+                           << double(judged_correct) / std::max(1, judged) << " correct");
   CHECK(object_frames > 100);
   CHECK(consistency >= 0.95);
   CHECK(merged == 0);

@@ -523,17 +523,17 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     // Boxes by the prior height model (object/prior_height.hpp), where the box lies inside the image (a
     // clipped box has neither its height nor its centre).
     const object::PriorHeights<double> heights;
+    std::vector<const object::ClassPrior<double>*> priors(dets.size());  // per detection; null: no prior height
     for (std::size_t d = 0; d < dets.size(); ++d) {
       const Detection& det = dets[d];
-      if (!heights.find(object::ObjectClass(int(det.cls))) || det.x1 < 1.0 || det.y1 < 1.0 || det.x2 > S.width - 2.0 ||
-          det.y2 > S.height - 2.0)
-        continue;
+      priors[d] = heights.find(object::ObjectClass(int(det.cls)));
+      if (!priors[d] || det.x1 < 1.0 || det.y1 < 1.0 || det.x2 > S.width - 2.0 || det.y2 > S.height - 2.0) continue;
       const Eigen::Vector3d a = C.camera.unproject(Eigen::Vector2d(det.x1, det.y1));
       const Eigen::Vector3d b = C.camera.unproject(Eigen::Vector2d(det.x2, det.y2));
       object::BoxObservation<double> box;
       box.time = time;
       box.centre = 0.5 * (a + b).head<2>();
-      box.depth = heights.find(object::ObjectClass(int(det.cls)))->height / (b.y() - a.y());
+      box.depth = priors[d]->height / (b.y() - a.y());
       box.relative_sigma = C.motion_box_sigma_px / (det.y2 - det.y1);
       S.boxes[ids[d]][out.index] = box;
     }
@@ -566,12 +566,11 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         }
         feature_state = object::classify_motion_state(T_NC, tracks, options).state;
       }
-      const auto* prior = heights.find(object::ObjectClass(int(dets[d].cls)));
-      if (const auto it = S.boxes.find(id); prior && it != S.boxes.end()) {
+      if (const auto it = S.boxes.find(id); priors[d] && it != S.boxes.end()) {
         std::vector<object::BoxObservation<double>> seen;
         for (auto [index, box] : it->second)
           if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
-        box_options.sigma_scale = prior->sigma_scale;
+        box_options.sigma_scale = priors[d]->sigma_scale;
         box_state = object::classify_box_motion(box_T_NC, seen, box_options).state;
       }
       const MotionState state = feature_state == MotionState::kMoving || box_state == MotionState::kMoving ? MotionState::kMoving
