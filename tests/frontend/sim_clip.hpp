@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "dynavig/frontend/frame.hpp"
+#include "dynavig/frontend/frontend.hpp"
 #include "dynavig/object/motion_state.hpp"
 #include "dynavig/object/prior_height.hpp"
 #include "dynavig/sim/sequence.hpp"
@@ -68,8 +68,8 @@ struct TrueView {
 // Whether the front-end's two cues can in principle tell a parked car from a moving one over `views` (the
 // frames of its motion windows, oldest first), judged on the ground truth with the noise the front-end is
 // told (image width x height). Either suffices:
-//  - boxes: over at least motion_box_frames' min_span, the true boxes (those clear of the image border, as
-//    the front-end takes them) carry at least as much information on the object's scale as its class prior
+//  - boxes: over at least classify_box_motion's min_span, the true boxes (those clear of the image border, as
+//    the front-end takes them: frontend::motion_box) carry at least as much information on the object's scale as its class prior
 //    (I_d >= I_p; Fisher information of the static fit of object/motion_state.hpp at motion_box_sigma_px).
 //    Below that, a car moving along the ego's path fits as a static one of another size (scale
 //    v_c / (v_c - v_o)) that the prior cannot reject: at I_d = I_p the 0.999 scale test sees only movers
@@ -90,25 +90,15 @@ inline bool tellable(const frontend::FrontendConfig& C, int width, int height, f
   std::vector<SE3d> T_NC;
   std::vector<object::BoxObservation<double>> boxes;
   for (const TrueView& v : views) {
-    if (v.x1 < 1.0 || v.y1 < 1.0 || v.x2 > width - 2.0 || v.y2 > height - 2.0) continue;
     object::BoxObservation<double> box;
-    box.frame = int(T_NC.size()), box.time = v.time;
-    const Eigen::Vector3d p = C.camera.unproject(Eigen::Vector2d(v.x1, v.y1)), q = C.camera.unproject(Eigen::Vector2d(v.x2, v.y2));
-    box.centre = 0.5 * (p + q).head<2>();
-    box.depth = prior->height / (q.y() - p.y());
-    box.relative_sigma = C.motion_box_sigma_px / (v.y2 - v.y1);
+    if (!frontend::motion_box(C, width, height, v.x1, v.y1, v.x2, v.y2, prior->height, v.time, &box)) continue;
+    box.frame = int(T_NC.size());
     T_NC.push_back(v.T_NC);
     boxes.push_back(box);
   }
   if (boxes.size() < 2 || boxes.back().time - boxes.front().time < object::BoxMotionOptions<double>().min_span) return false;
-  object::BoxMotionOptions<double> options;
-  options.sigma_bearing = C.motion_box_sigma_px / C.camera.fx;
-  options.sigma_extent = C.motion_box_extent;
-  options.sigma_scale = prior->sigma_scale;
-  const auto fit = object::classify_box_motion(T_NC, boxes, options);
-  if (!(fit.scale_sigma > 0)) return false;
-  const double info_prior = 1.0 / (prior->sigma_scale * prior->sigma_scale);
-  return 1.0 / (fit.scale_sigma * fit.scale_sigma) - info_prior >= info_prior;
+  const auto options = frontend::motion_box_options(C, prior->sigma_scale);
+  return object::classify_box_motion(T_NC, boxes, options).scale_information >= 1.0;
 }
 
 // `frames` frames of `scenario` from trajectory time `t_begin` on (KITTI-like spacing), objects kept

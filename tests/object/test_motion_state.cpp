@@ -266,15 +266,17 @@ TEST_CASE_TEMPLATE("boxes alone: the scale test is the prior's innovation agains
   CHECK(std::abs(double(r.scale) - 1.0) < 3 * 0.081);
   CHECK(r.chi2 < object::chi2_quantile_999<S>(r.dof));  // the shape alone does not see it
   CHECK(r.scale_chi2 > object::chi2_quantile_999<S>(1));
-  // The innovation against the fit without a prior (sigma_scale 1e4: the boxes' own scale s_d and sigma_d):
-  // (s_d - 1)^2 / (sigma_d^2 + sigma_scale^2).
+  // The innovation against the fit without a prior (sigma_scale 1e4: the boxes' own scale s_d and sigma_d),
+  // in the fit's parameter q = 1 / s (the prior N(1, sigma_scale^2) is on q, s's to first order):
+  // (q_d - 1)^2 / (sigma_qd^2 + sigma_scale^2), sigma_qd = sigma_d q_d^2.
   object::BoxMotionOptions<S> flat = options;
   flat.sigma_scale = S(1e4);
   const auto d = object::classify_box_motion(T_NC, boxes, flat);
   const double s_d = double(d.scale), sigma_d = double(d.scale_sigma);
   INFO("boxes alone: scale ", s_d, " +- ", sigma_d);
   CHECK(std::abs(s_d - 8.0 / 17.0) < 3 * sigma_d);
-  const double innovation = (s_d - 1) * (s_d - 1) / (sigma_d * sigma_d + 0.081 * 0.081);
+  const double q_d = 1 / s_d, sigma_qd = sigma_d * q_d * q_d;
+  const double innovation = (q_d - 1) * (q_d - 1) / (sigma_qd * sigma_qd + 0.081 * 0.081);
   CHECK(double(r.scale_chi2) == doctest::Approx(innovation).epsilon(std::is_same_v<S, float> ? 1e-3 : 1e-6));
   // A parked car 8 % smaller than the class mean at the same place: innovation well inside the bound.
   const auto [T_p, parked] = make_boxes<S>({70, 7, 0.76}, Eigen::Vector3d::Zero(), 8.0, 0.92, 0.0, 16, 1);
@@ -282,6 +284,29 @@ TEST_CASE_TEMPLATE("boxes alone: the scale test is the prior's innovation agains
   INFO("parked: scale ", p.scale, " innovation ", p.scale_chi2);
   CHECK(p.scale_chi2 < S(2));
   CHECK(p.state != object::MotionState::kMoving);
+}
+
+TEST_CASE_TEMPLATE("boxes alone: noisy boxes do not bias the scale (the noise is in the box, not the regressor)", S, double, float) {
+  // A parked car 45 -> 30 m ahead, 1.5 m to the side, ego at 8 m/s, 19 boxes with 2 px edge noise and the
+  // front-end's noise model for it (height sqrt(2) * 2 px, centre 2 / sqrt(2) px). If the scale test is
+  // calibrated its statistic is chi-square with 1 dof: mean 1, above 10.83 in 0.1 % of the windows. Over
+  // 200 windows the mean's standard deviation is sqrt(2 / 200) = 0.1, so a mean above 1.5 (5 of them) means
+  // a bias; the fit of X = c_k + s a_k had mean 3.4 here (regression dilution: scale ~0.7 from the boxes).
+  const double sigma = 2.0 / 721.5;
+  object::BoxMotionOptions<S> options;
+  options.sigma_scale = S(0.081), options.sigma_bearing = S(sigma / std::sqrt(2.0));
+  double sum = 0;
+  int above = 0;
+  const int windows = 200;
+  for (int seed = 1; seed <= windows; ++seed) {
+    auto [T_NC, boxes] = make_boxes<S>({45, -1.5, 0.76}, Eigen::Vector3d::Zero(), 8.0, 1.0, sigma, 19, unsigned(seed));
+    for (auto& b : boxes) b.relative_sigma *= S(std::sqrt(2.0));
+    const auto r = object::classify_box_motion(T_NC, boxes, options);
+    sum += double(r.scale_chi2), above += r.scale_chi2 > object::chi2_quantile_999<S>(1);
+  }
+  MESSAGE("scale test over " << windows << " windows of a parked car: mean " << sum / windows << ", " << above << " above 10.83");
+  CHECK(sum / windows < 1.5);
+  CHECK(above <= 2);  // expected 0.2; P(>= 3) = 0.1 %
 }
 
 TEST_CASE_TEMPLATE("boxes alone: short windows and bad boxes give unknown, never NaN", S, double, float) {

@@ -196,6 +196,34 @@ struct Frontend::State {
   }
 };
 
+// A detection's box as the box motion test takes it (object/motion_state.hpp, classify_box_motion), by the
+// prior height model (object/prior_height.hpp): centre ray and depth h / (y2 - y1) on the normalised plane.
+// Each edge has noise motion_box_sigma_px, so the height y2 - y1 has sqrt(2) times that and each centre
+// coordinate 1 / sqrt(2) times. False for a box within 3 sigma of the image border: it may be clipped there,
+// and a clipped box has neither its height nor its centre (a clipped label jittered by the detector's noise
+// would otherwise pass for a whole one).
+inline bool motion_box(const FrontendConfig& C, int width, int height, double x1, double y1, double x2, double y2,
+                       double prior_height, double time, object::BoxObservation<double>* box) {
+  const double margin = 3.0 * C.motion_box_sigma_px;
+  if (!(x1 >= margin && y1 >= margin && x2 <= width - 1 - margin && y2 <= height - 1 - margin && y2 > y1)) return false;
+  const Eigen::Vector3d a = C.camera.unproject(Eigen::Vector2d(x1, y1));
+  const Eigen::Vector3d b = C.camera.unproject(Eigen::Vector2d(x2, y2));
+  box->time = time;
+  box->centre = 0.5 * (a + b).head<2>();
+  box->depth = prior_height / (b.y() - a.y());
+  box->relative_sigma = std::sqrt(2.0) * C.motion_box_sigma_px / (y2 - y1);
+  return true;
+}
+
+// The box motion test's options for the front-end's configuration and a class's relative height spread.
+inline object::BoxMotionOptions<double> motion_box_options(const FrontendConfig& C, double sigma_scale) {
+  object::BoxMotionOptions<double> o;
+  o.sigma_bearing = C.motion_box_sigma_px / (std::sqrt(2.0) * C.camera.fx);
+  o.sigma_extent = C.motion_box_extent;
+  o.sigma_scale = sigma_scale;
+  return o;
+}
+
 inline Frontend::Frontend(const FrontendConfig& config) : state_(std::make_unique<State>(config)) {}
 inline Frontend::~Frontend() = default;
 inline Frontend::Frontend(Frontend&&) noexcept = default;
@@ -520,22 +548,14 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     const int first_box = out.index - C.motion_box_frames + 1;
     const int keep = first < n_kf ? std::min(first_box, S.keyframe_frames[std::size_t(first)]) : first_box;
     S.poses.erase(S.poses.begin(), S.poses.lower_bound(keep));
-    // Boxes by the prior height model (object/prior_height.hpp), where the box lies inside the image (a
-    // clipped box has neither its height nor its centre).
     const object::PriorHeights<double> heights;
     std::vector<const object::ClassPrior<double>*> priors(dets.size());  // per detection; null: no prior height
     for (std::size_t d = 0; d < dets.size(); ++d) {
       const Detection& det = dets[d];
       priors[d] = heights.find(object::ObjectClass(int(det.cls)));
-      if (!priors[d] || det.x1 < 1.0 || det.y1 < 1.0 || det.x2 > S.width - 2.0 || det.y2 > S.height - 2.0) continue;
-      const Eigen::Vector3d a = C.camera.unproject(Eigen::Vector2d(det.x1, det.y1));
-      const Eigen::Vector3d b = C.camera.unproject(Eigen::Vector2d(det.x2, det.y2));
       object::BoxObservation<double> box;
-      box.time = time;
-      box.centre = 0.5 * (a + b).head<2>();
-      box.depth = priors[d]->height / (b.y() - a.y());
-      box.relative_sigma = C.motion_box_sigma_px / (det.y2 - det.y1);
-      S.boxes[ids[d]][out.index] = box;
+      if (priors[d] && motion_box(C, S.width, S.height, det.x1, det.y1, det.x2, det.y2, priors[d]->height, time, &box))
+        S.boxes[ids[d]][out.index] = box;
     }
     for (auto it = S.boxes.begin(); it != S.boxes.end();) {
       it->second.erase(it->second.begin(), it->second.lower_bound(first_box));
@@ -549,9 +569,6 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     options.threshold = C.motion_threshold;
     options.min_parallax = C.motion_min_parallax;
     options.min_features = C.motion_min_features;
-    object::BoxMotionOptions<double> box_options;
-    box_options.sigma_bearing = C.motion_box_sigma_px / C.camera.fx;
-    box_options.sigma_extent = C.motion_box_extent;
     for (std::size_t d = 0; d < dets.size(); ++d) {
       const int id = ids[d];
       object::MotionState feature_state = MotionState::kUnknown, box_state = MotionState::kUnknown;
@@ -570,8 +587,7 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         std::vector<object::BoxObservation<double>> seen;
         for (auto [index, box] : it->second)
           if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
-        box_options.sigma_scale = priors[d]->sigma_scale;
-        box_state = object::classify_box_motion(box_T_NC, seen, box_options).state;
+        box_state = object::classify_box_motion(box_T_NC, seen, motion_box_options(C, priors[d]->sigma_scale)).state;
       }
       const MotionState state = feature_state == MotionState::kMoving || box_state == MotionState::kMoving ? MotionState::kMoving
                                 : feature_state == MotionState::kStatic || box_state == MotionState::kStatic ? MotionState::kStatic

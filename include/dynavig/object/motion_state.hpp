@@ -217,19 +217,21 @@ MotionStateResult<Scalar> classify_motion_state(const std::vector<SE3<Scalar>>& 
 // frame k's box gives a point of the object in N, c_k + s a_k, with a_k = d_k R_NC [x_k, y_k, 1] from the box
 // centre (x_k, y_k) on the normalised plane and its prior-height depth d_k = h / (y2 - y1), and s the object's
 // scale (true height / prior height), the same in every frame. A static object is one point X for all
-// frames: the weighted least-squares fit of (X, s) (s with its class prior N(1, sigma_scale^2)). Noise per
-// frame, along the ray: the depth's relative error (the box height's pixel noise over its height in pixels)
-// times the range; across it: the centre's bearing noise times the range; in every direction sigma_extent,
-// how far the part of the object the box centre ray and the box height see moves over the object as the
-// view changes. The fit's chi-square splits into two independent tests (the prior is one extra row on s):
+// frames: a_k = (X - c_k) / s, fitted by weighted least squares in q = 1 / s and Y = q (X - c_0), where the
+// model a_k = Y - q (c_k - c_0) is linear and the noise stays on the measured side (q with the class prior
+// N(1, sigma_scale^2), s's to first order). Noise per frame, along the ray: the depth's relative error (the
+// box height's pixel noise over its height in pixels) times the range; across it: the centre's bearing noise
+// times the range; in every direction sigma_extent, how far the part of the object the box centre ray and
+// the box height see moves over the object as the view changes. The fit's chi-square splits into two
+// independent tests (the prior is one extra row on q):
 //  - shape: the boxes' residuals, chi-square with 3K - 4 degrees of freedom (3K rows, 4 unknowns): an object
 //    that moves further than the noise over the window breaks it, including one driving ahead at the ego's
 //    speed (a constant box, which no static point explains);
 //  - scale: one moving along the camera's path at constant speed v_o fits the boxes as a static point at
 //    scale v_c / (v_c - v_o) (ego speed v_c; the same degeneracy as the features' above), which only the
 //    class prior can contradict. Its test is the normalised innovation of the prior against the boxes'
-//    own scale estimate s_d (information I_d = I - I_p, I = 1 / posterior variance, I_p = 1 / sigma_scale^2):
-//    (s_d - 1)^2 / (1/I_d + 1/I_p) = I I_p (s - 1)^2 / I_d (s the posterior scale, s - 1 = I_d (s_d - 1) / I),
+//    own estimate q_d (information I_d = I - I_p, I = 1 / posterior variance of q, I_p = 1 / sigma_scale^2):
+//    (q_d - 1)^2 / (1/I_d + 1/I_p) = I I_p (q - 1)^2 / I_d (q the posterior, q - 1 = I_d (q_d - 1) / I),
 //    chi-square with 1 degree of freedom. Testing the posterior s against the prior spread instead, as an
 //    earlier version did, shrinks s towards 1 by I_d / I and let a car oncoming on a parallel lane fit as
 //    static (urban clip: posterior 0.76 at I_d / I ~ 0.5, data scale 0.55).
@@ -264,6 +266,7 @@ struct BoxMotionResult {
   Scalar scale = Scalar(0);  // the fitted (posterior) s; 0 when not fitted
   Scalar scale_sigma = Scalar(0);  // its posterior standard deviation
   Scalar scale_chi2 = Scalar(0);   // scale test: the prior's normalised innovation, 1 degree of freedom
+  Scalar scale_information = Scalar(0);  // I_d / I_p: the boxes' information on the scale over the prior's
 };
 
 // Upper 0.999 quantile of chi-square with dof degrees of freedom (Wilson-Hilferty; within 1 % for dof >= 3;
@@ -310,37 +313,45 @@ BoxMotionResult<Scalar> classify_box_motion(const std::vector<SE3<Scalar>>& T_NC
     t_min = std::min(t_min, b.time), t_max = std::max(t_max, b.time);
   }
   if (int(rows.size()) < std::max(2, options.min_boxes) || !(options.sigma_scale > Scalar(0))) return result;
-  // Normal equations of sum_k |X - s a_k - c_k|^2_W plus ((s - 1) / sigma_scale)^2, unknowns (X, s).
+  // The noise is in a_k (the box), not in c_k: fitting X = c_k + s a_k for (X, s) by least squares would put
+  // the noisy a_k in the regressor and shrink s towards 0 (regression dilution; a parked car 45 -> 30 m ahead
+  // with 2 px edge noise came out at s ~0.7 from the boxes alone). In q = 1 / s and Y = q (X - c_0) the model
+  // is a_k = Y - q (c_k - c_0), linear with the noise on the measured side. Normal equations of
+  // sum_k |a_k - Y + q (c_k - c_0)|^2_W plus ((q - 1) / sigma_scale)^2 (the prior on s to first order), unknowns
+  // (Y, q); the extent is taken at s = 1 (sigma_extent in a-space is sigma_extent / s).
+  const Vector3 c0 = rows.front().c;
   Matrix4 H = Matrix4::Zero();
   Vector4 g = Vector4::Zero();
   const Scalar w_s = Scalar(1) / (options.sigma_scale * options.sigma_scale);
   for (const Row& r : rows) {
-    const Vector3 Wa = r.W * r.a, Wc = r.W * r.c;
+    const Vector3 dc = r.c - c0, Wa = r.W * r.a, Wc = r.W * dc;
     H.template topLeftCorner<3, 3>() += r.W;
-    H.template block<3, 1>(0, 3) -= Wa;
-    H(3, 3) += r.a.dot(Wa);
-    g.template head<3>() += Wc;
-    g(3) -= r.a.dot(Wc);
+    H.template block<3, 1>(0, 3) -= Wc;
+    H(3, 3) += dc.dot(Wc);
+    g.template head<3>() += Wa;
+    g(3) -= dc.dot(Wa);
   }
   H.template block<1, 3>(3, 0) = H.template block<3, 1>(0, 3).transpose();
   H(3, 3) += w_s, g(3) += w_s;
   const Eigen::LDLT<Matrix4> ldlt(H);
   if (ldlt.info() != Eigen::Success) return result;
   const Vector4 theta = ldlt.solve(g);
-  const Scalar scale_variance = ldlt.solve(Vector4::UnitW())(3);
-  if (!theta.allFinite() || !(scale_variance > Scalar(0))) return result;
+  const Scalar q_variance = ldlt.solve(Vector4::UnitW())(3);
+  if (!theta.allFinite() || !(q_variance > Scalar(0)) || !(theta(3) > Scalar(0))) return result;
   Scalar chi2(0);
   for (const Row& r : rows) {
-    const Vector3 e = theta.template head<3>() - theta(3) * r.a - r.c;
+    const Vector3 e = r.a - theta.template head<3>() + theta(3) * (r.c - c0);
     chi2 += e.dot(r.W * e);
   }
-  const Scalar info = Scalar(1) / scale_variance, info_data = info - w_s;
-  const Scalar ds = theta(3) - Scalar(1);
-  // No scale information in the boxes (I_d <= 0, a standing camera): s = 1 and nothing to test.
-  const Scalar scale_chi2 = info_data > Scalar(0) ? info * w_s * ds * ds / info_data : Scalar(0);
+  const Scalar info = Scalar(1) / q_variance, info_data = info - w_s;
+  const Scalar dq = theta(3) - Scalar(1);
+  // No scale information in the boxes (I_d <= 0, a standing camera): q = 1 and nothing to test.
+  const Scalar scale_chi2 = info_data > Scalar(0) ? info * w_s * dq * dq / info_data : Scalar(0);
+  const Scalar scale_variance = q_variance / (theta(3) * theta(3) * theta(3) * theta(3));  // s = 1 / q
   if (!std::isfinite(double(chi2)) || !std::isfinite(double(scale_chi2))) return result;
-  result.chi2 = chi2, result.dof = 3 * int(rows.size()) - 4, result.scale = theta(3);
+  result.chi2 = chi2, result.dof = 3 * int(rows.size()) - 4, result.scale = Scalar(1) / theta(3);
   result.scale_sigma = std::sqrt(scale_variance), result.scale_chi2 = scale_chi2;
+  result.scale_information = std::max(info_data, Scalar(0)) / w_s;
   if (chi2 > chi2_quantile_999<Scalar>(result.dof) || scale_chi2 > chi2_quantile_999<Scalar>(1)) {
     result.state = MotionState::kMoving;
   } else if (t_max - t_min >= options.min_span && info_data >= w_s) {
