@@ -6,7 +6,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #include "dynavig/solver/solver.hpp"
 #include "solver/ba_fixture.hpp"
@@ -141,6 +143,62 @@ TEST_CASE("dense, CHOLMOD and simplicial back ends give the same step") {
 #ifndef DYNAVIG_HAVE_CHOLMOD
   WARN_MESSAGE(false, "built without CHOLMOD: kCholmod fell back to the simplicial back end");
 #endif
+}
+
+TEST_CASE("the dense back end's envelope and blocked Cholesky solve S x = b, with and without an ordering") {
+  // A banded block (bandwidth 4) followed by dense rows coupled to everything: the envelope path; and a full
+  // random SPD matrix: the blocked path. Reference: Eigen's LDLT on the full symmetric matrix; 1e-10 relative
+  // leaves ~1e5 eps for the condition numbers (< 1e3) of these diagonally dominant matrices.
+  const int n = 60, band = 4, dense_rows = 12;
+  std::srand(3);
+  auto uniform = [] { return double(std::rand()) / RAND_MAX - 0.5; };
+  for (bool banded : {true, false}) {
+    MatrixX S = MatrixX::Zero(n, n);
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < i; ++j) {
+        if (!banded || i - j <= band || i >= n - dense_rows) S(i, j) = S(j, i) = uniform();
+      }
+      S(i, i) = double(n);
+    }
+    const VectorX b = VectorX::NullaryExpr(n, [&](Eigen::Index) { return uniform(); });
+    const VectorX expected = S.ldlt().solve(b);
+    // The ordering puts the dense rows first: the solver must undo it (and then sees no envelope to use).
+    std::vector<int> identity(n), dense_first(n);
+    for (int i = 0; i < n; ++i) identity[i] = i, dense_first[i] = (i + n - dense_rows) % n;
+    for (const auto& order : {std::vector<int>(), identity, dense_first}) {
+      solver::DenseSolver<double> dense(n);
+      dense.set_ordering(order);
+      MatrixX S_lower = S;
+      VectorX x;
+      REQUIRE(dense.solve(S_lower, b, x));
+      CAPTURE(banded);
+      CAPTURE(order.size());
+      CHECK((x - expected).norm() <= 1e-10 * expected.norm());
+    }
+    MatrixX indefinite = S;
+    indefinite(n / 2, n / 2) = -1.0;
+    VectorX x;
+    CHECK_FALSE(solver::DenseSolver<double>(n).solve(indefinite, b, x));
+  }
+}
+
+TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one") {
+  // On CPUs without AVX2 (and builds for other architectures) both runs take the portable path.
+  const BAScene scene = make_ba_scene(10, 300, 1.0, 9);
+  std::vector<BAState> results;
+  for (bool simd : {true, false}) {
+    solver::detail::simd_dispatch_allowed() = simd;
+    BAState state = perturbed_state(scene, 0.02, 0.2, 0.2, 10);
+    solver::Problem<double> problem;
+    build_ba_problem(scene, state, problem);
+    solver::SolverOptions options;
+    options.max_iterations = 8;
+    solver::Solver<double>().solve(problem, options);
+    results.push_back(state);
+  }
+  solver::detail::simd_dispatch_allowed() = true;
+  CHECK(std::memcmp(results[1].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
+  CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
 }
 
 TEST_CASE("solutions are bit-identical for any thread count") {

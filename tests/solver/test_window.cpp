@@ -40,3 +40,31 @@ TEST_CASE("a 10-keyframe window converges to the truth within the noise") {
   }
   for (int o = 0; o < spec.objects; ++o) CHECK(std::abs(state.scales[o][0] - 1.0) <= 0.05);
 }
+
+TEST_CASE("on a window the dense back end (speed-bias blocks first, envelope Cholesky) gives the sparse back ends' step") {
+  // No objects: every point-coupled block is a 6-dim pose (the fixed-size Schur kernels), and the 9-dim
+  // speed-bias blocks, chained by IMU factors only, go first in the dense factorisation.
+  for (int objects : {0, 1}) {
+    test::WindowSpec spec;
+    spec.objects = objects;
+    const test::WindowProblem window(spec);
+    test::WindowProblem::State state = window.initial();
+    solver::Problem<double> problem;
+    test::SolverSink sink{problem};
+    window.emit(state, sink);
+    Eigen::VectorXd reference;
+    for (auto type : {solver::LinearSolverType::kDense, solver::LinearSolverType::kSimplicial, solver::LinearSolverType::kCholmod}) {
+      solver::SolverOptions options;
+      options.linear_solver = type;
+      Eigen::VectorXd dx_pose, dx_points;
+      REQUIRE(solver::Solver<double>().step(problem, options, 1e-4, &dx_pose, &dx_points));
+      if (reference.size() == 0) {
+        reference = dx_pose;
+        continue;
+      }
+      CAPTURE(objects);
+      CAPTURE(solver::to_string(type));
+      CHECK((dx_pose - reference).norm() <= 1e-9 * reference.norm());
+    }
+  }
+}

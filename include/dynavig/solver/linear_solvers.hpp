@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "dynavig/solver/parallel.hpp"
@@ -90,11 +91,18 @@ class ReducedSystemSolver {
   virtual bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) = 0;
 };
 
-// Right-looking blocked Cholesky in place on the lower triangle (as Eigen's LLT: per panel of kPanel
-// columns, L11 = chol(A11), L21 = A21 L11^-T, A22 -= L21 L21^T), with the trailing update cut into column
-// strips of kPanel that run on the thread pool. The strips and the order of every sum depend on the size
-// only, so the factor is bit-identical for any thread count. No copy of S (Eigen's LLT copies it and
-// reads its rows for an L1 norm the solver does not use).
+// Dense Cholesky of S in one of two ways, chosen per matrix by its zero pattern (never by the thread count):
+// - envelope (profile) Cholesky when the rows' leading zeros save at least half the flops: row i of L is
+//   zero before the first non-zero f(i) of row i of S, so only the envelope is computed, each entry by one
+//   dot product over the overlap of two rows (Jennings' profile method; George & Liu, "Computer Solution of
+//   Large Sparse Positive Definite Systems", 1981, ch. 4). With the blocks that points do not couple (a
+//   navigation state's speed-bias blocks, chained by IMU factors only) ordered first (set_ordering), a
+//   visual-inertial window's S has a narrow band there and dense point-coupled rows at the end.
+// - otherwise a right-looking blocked Cholesky in place on the lower triangle (as Eigen's LLT: per panel of
+//   kPanel columns, L11 = chol(A11), L21 = A21 L11^-T, A22 -= L21 L21^T), with the trailing update cut into
+//   column strips of kPanel that run on the thread pool. The strips and the order of every sum depend on
+//   the size only, so the factor is bit-identical for any thread count. No copy of S (Eigen's LLT copies it
+//   and reads its rows for an L1 norm the solver does not use).
 template <typename Scalar>
 class DenseSolver final : public ReducedSystemSolver<Scalar> {
  public:
@@ -102,17 +110,115 @@ class DenseSolver final : public ReducedSystemSolver<Scalar> {
   using typename ReducedSystemSolver<Scalar>::VectorX;
   explicit DenseSolver(int size, ThreadPool* pool = nullptr, int num_threads = 1)
       : size_(size), pool_(pool), num_threads_(num_threads) {}
+  // order[i]: the index in S of the variable factorised i-th (a permutation of 0..size-1; empty: identity).
+  void set_ordering(std::vector<int> order) { order_ = std::move(order); }
+
   bool solve(MatrixX& S_lower, const VectorX& rhs, VectorX& x) override {
-    if (!factorize(S_lower)) return false;
-    const auto L = S_lower.template triangularView<Eigen::Lower>();
-    if (!pivots_well_conditioned<Scalar>(S_lower.diagonal())) return false;
-    x = L.solve(rhs);
-    L.adjoint().solveInPlace(x);
+    const int n = size_;
+    MatrixX* A = &S_lower;
+    if (!order_.empty()) {
+      permuted_.resize(n, n);
+      for (int j = 0; j < n; ++j) {
+        for (int i = j; i < n; ++i) {
+          const int a = order_[std::size_t(i)], b = order_[std::size_t(j)];
+          permuted_(i, j) = a >= b ? S_lower(a, b) : S_lower(b, a);
+        }
+      }
+      A = &permuted_;
+    }
+    if (use_envelope(*A)) {
+      if (!factorize_envelope(*A)) return false;
+      return solve_envelope(*A, rhs, x);
+    }
+    if (!factorize(*A)) return false;
+    const auto L = A->template triangularView<Eigen::Lower>();
+    if (!pivots_well_conditioned<Scalar>(A->diagonal())) return false;
+    if (order_.empty()) {
+      x = L.solve(rhs);
+      L.adjoint().solveInPlace(x);
+    } else {
+      VectorX y(n);
+      for (int i = 0; i < n; ++i) y(i) = rhs(order_[std::size_t(i)]);
+      L.solveInPlace(y);
+      L.adjoint().solveInPlace(y);
+      x.resize(n);
+      for (int i = 0; i < n; ++i) x(order_[std::size_t(i)]) = y(i);
+    }
     return x.allFinite();
   }
 
  private:
   static constexpr int kPanel = 48;
+
+  // First non-zero of each row of the lower triangle; true when the envelope holds at most half the flops
+  // of the dense factorisation (sum over rows of width^2 / 2 against n^3 / 6).
+  bool use_envelope(const MatrixX& A) {
+    const int n = size_;
+    first_.assign(std::size_t(n), 0);
+    double flops = 0;
+    for (int i = 0; i < n; ++i) {
+      int f = 0;
+      while (f < i && A(i, f) == Scalar(0)) ++f;
+      first_[std::size_t(i)] = f;
+      flops += 0.5 * double(i - f) * double(i - f);
+    }
+    return flops <= 0.5 * double(n) * double(n) * double(n) / 6.0;
+  }
+
+  // a . b over n entries with four partial sums in a fixed order (the compiler may vectorise it; the
+  // result does not change).
+  static Scalar dot(const Scalar* a, const Scalar* b, int n) {
+    Scalar s0(0), s1(0), s2(0), s3(0);
+    int k = 0;
+    for (; k + 4 <= n; k += 4) {
+      s0 += a[k] * b[k];
+      s1 += a[k + 1] * b[k + 1];
+      s2 += a[k + 2] * b[k + 2];
+      s3 += a[k + 3] * b[k + 3];
+    }
+    for (; k < n; ++k) s0 += a[k] * b[k];
+    return (s0 + s1) + (s2 + s3);
+  }
+
+  // Row i of L goes into column i of A's upper triangle (rows f(i)..i, contiguous), read from the lower
+  // triangle's row i, which the upper part never overlaps (the diagonal is read before it is overwritten).
+  bool factorize_envelope(MatrixX& A) const {
+    const int n = size_;
+    for (int i = 0; i < n; ++i) {
+      const int fi = first_[std::size_t(i)];
+      Scalar* ui = A.data() + std::size_t(i) * std::size_t(n);
+      for (int j = fi; j < i; ++j) {
+        const Scalar* uj = A.data() + std::size_t(j) * std::size_t(n);
+        const int k0 = std::max(fi, first_[std::size_t(j)]);
+        ui[j] = (A(i, j) - dot(ui + k0, uj + k0, j - k0)) / uj[j];
+      }
+      const Scalar d = A(i, i) - dot(ui + fi, ui + fi, i - fi);
+      if (!(d > Scalar(0))) return false;
+      ui[i] = std::sqrt(d);
+    }
+    return pivots_well_conditioned<Scalar>(A.diagonal());
+  }
+
+  // L y = P rhs by rows of L, then L^T z = y by columns of L^T (rows of L), x = P^T z.
+  bool solve_envelope(const MatrixX& A, const VectorX& rhs, VectorX& x) const {
+    const int n = size_;
+    VectorX y(n);
+    for (int i = 0; i < n; ++i) y(i) = rhs(order_.empty() ? i : order_[std::size_t(i)]);
+    for (int i = 0; i < n; ++i) {
+      const int fi = first_[std::size_t(i)];
+      const Scalar* ui = A.data() + std::size_t(i) * std::size_t(n);
+      y(i) = (y(i) - dot(ui + fi, y.data() + fi, i - fi)) / ui[i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+      const Scalar* ui = A.data() + std::size_t(i) * std::size_t(n);
+      y(i) /= ui[i];
+      const Scalar xi = y(i);
+      for (int k = first_[std::size_t(i)]; k < i; ++k) y(k) -= ui[k] * xi;
+    }
+    x.resize(n);
+    for (int i = 0; i < n; ++i) x(order_.empty() ? i : order_[std::size_t(i)]) = y(i);
+    return x.allFinite();
+  }
 
   bool factorize(MatrixX& A) const {
     const int n = size_;
@@ -141,6 +247,9 @@ class DenseSolver final : public ReducedSystemSolver<Scalar> {
   int size_;
   ThreadPool* pool_;
   int num_threads_;
+  std::vector<int> order_;
+  std::vector<int> first_;
+  MatrixX permuted_;
 };
 
 template <typename Scalar>

@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -39,6 +40,15 @@
 #endif
 
 namespace dynavig::solver {
+
+namespace detail {
+// Whether the solver may take its run-time dispatched AVX2 paths (they give bit-identical results);
+// tests switch it off to compare them with the portable path on the same CPU.
+inline std::atomic<bool>& simd_dispatch_allowed() {
+  static std::atomic<bool> allowed{true};
+  return allowed;
+}
+}  // namespace detail
 
 enum class Algorithm { kLevenbergMarquardt, kGaussNewton };
 
@@ -461,12 +471,31 @@ class Solver {
     return true;
   }
 
+  // The dense back end, factorising the free blocks that no point couples first (in offset order), then the
+  // point-coupled ones: S is dense among the latter, often banded among the former (DenseSolver).
+  std::unique_ptr<DenseSolver<Scalar>> make_dense_solver(const Problem<Scalar>& problem, const SolverOptions& options) const {
+    auto dense = std::make_unique<DenseSolver<Scalar>>(layout_.reduced_size, pool_.get(), options.num_threads);
+    std::vector<int> order;
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int b : pose_blocks_) {
+        const int off = layout_.pose_offset[b];
+        const bool coupled = std::binary_search(coupled_offsets_.begin(), coupled_offsets_.end(), off);
+        if (coupled != (pass == 1)) continue;
+        for (int i = 0; i < problem.block(b).tangent; ++i) order.push_back(off + i);
+      }
+    }
+    bool identity = true;
+    for (std::size_t i = 0; i < order.size(); ++i) identity = identity && order[i] == int(i);
+    if (!identity) dense->set_ordering(std::move(order));
+    return dense;
+  }
+
   // Builds the back end; kAuto decides by size and by the density of S's block pattern.
   LinearSolverType make_linear_solver(const Problem<Scalar>& problem, const SolverOptions& options) {
     const int n = layout_.reduced_size;
     LinearSolverType type = options.linear_solver;
     if (type == LinearSolverType::kDense || (type == LinearSolverType::kAuto && n <= options.dense_max_size)) {
-      linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n, pool_.get(), options.num_threads);
+      linear_solver_ = make_dense_solver(problem, options);
       return LinearSolverType::kDense;
     }
     // Block pattern of S: pairs coupled by a residual or by a shared point.
@@ -507,7 +536,7 @@ class Solver {
     if (type == LinearSolverType::kAuto) {
       const double density = lower_entries / (0.5 * double(n) * double(n + 1));
       if (density >= options.dense_min_density) {
-        linear_solver_ = std::make_unique<DenseSolver<Scalar>>(n, pool_.get(), options.num_threads);
+        linear_solver_ = make_dense_solver(problem, options);
         return LinearSolverType::kDense;
       }
       type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSimplicial;
@@ -600,6 +629,35 @@ class Solver {
       default: return eliminate_points_sized<Eigen::Dynamic>(lambda);
     }
   }
+  // Vinv = V^-1 from V = L L^T (lower triangle of V), V^-1 = M^T M with M = L^-1, written out: Eigen's 3 x 3
+  // LLT solve went through its general triangular solver (~800 instructions a point). False unless V is
+  // positive definite (a non-positive or NaN pivot).
+  static bool inverse_spd3(const Matrix3& V, Eigen::Map<Matrix3>& Vinv) {
+    using std::sqrt;
+    const Scalar d0 = V(0, 0);
+    if (!(d0 > Scalar(0))) return false;
+    const Scalar l00 = sqrt(d0);
+    const Scalar l10 = V(1, 0) / l00, l20 = V(2, 0) / l00;
+    const Scalar d1 = V(1, 1) - l10 * l10;
+    if (!(d1 > Scalar(0))) return false;
+    const Scalar l11 = sqrt(d1);
+    const Scalar l21 = (V(2, 1) - l20 * l10) / l11;
+    const Scalar d2 = V(2, 2) - l20 * l20 - l21 * l21;
+    if (!(d2 > Scalar(0))) return false;
+    const Scalar l22 = sqrt(d2);
+    const Scalar m00 = Scalar(1) / l00, m11 = Scalar(1) / l11, m22 = Scalar(1) / l22;
+    const Scalar m10 = -l10 * m00 * m11;
+    const Scalar m21 = -l21 * m11 * m22;
+    const Scalar m20 = -(l20 * m00 + l21 * m10) * m22;
+    Vinv(0, 0) = m00 * m00 + m10 * m10 + m20 * m20;
+    Vinv(1, 0) = Vinv(0, 1) = m10 * m11 + m20 * m21;
+    Vinv(2, 0) = Vinv(0, 2) = m20 * m22;
+    Vinv(1, 1) = m11 * m11 + m21 * m21;
+    Vinv(2, 1) = Vinv(1, 2) = m21 * m22;
+    Vinv(2, 2) = m22 * m22;
+    return std::isfinite(double(Vinv(0, 0))) && std::isfinite(double(Vinv(1, 1))) && std::isfinite(double(Vinv(2, 2)));
+  }
+
   // Solves S dx = rhs after Jacobi scaling, S~ = D S D with D = diag(S)^-1/2 (as Ceres' jacobi_scaling):
   // the factorisation then sees a unit diagonal, so the back ends' pivot test (linear_solvers.hpp) judges
   // rank by each variable's own scale, not by the spread of scales between a stiff IMU and a weak prior.
@@ -636,14 +694,12 @@ class Solver {
       for (int p = begin; p < end; ++p) {
         Matrix3 V = Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p));
         for (int i = 0; i < 3; ++i) V(i, i) += lambda * clamp_diagonal(V(i, i));
-        Eigen::LLT<Matrix3> llt(V);
         Eigen::Map<Matrix3> Vinv(Vinv_.data() + 9 * std::size_t(p));
-        if (llt.info() != Eigen::Success) {
+        if (!inverse_spd3(V, Vinv)) {
           point_ok_[std::size_t(begin / kChunk)] = 0;
           Vinv.setZero();
           continue;
         }
-        Vinv = llt.solve(Matrix3::Identity());
         if constexpr (T != Eigen::Dynamic) continue;  // fixed T: the Schur pass forms Y itself
         const Matrix3 Vinv_local = Vinv;
         for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
@@ -710,7 +766,7 @@ class Solver {
   void schur_points_fixed(int lo, int hi) {
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
     if constexpr (std::is_same_v<Scalar, double>) {
-      if (cpu_has_avx2()) {
+      if (simd_dispatch_enabled()) {
         schur_points_avx2<T>(lo, hi);
         return;
       }
@@ -719,9 +775,9 @@ class Solver {
     schur_points_body<T, false>(lo, hi);
   }
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-  static bool cpu_has_avx2() {
+  static bool simd_dispatch_enabled() {
     static const bool has = __builtin_cpu_supports("avx2");
-    return has;
+    return has && detail::simd_dispatch_allowed().load(std::memory_order_relaxed);
   }
   template <int T>
   __attribute__((target("avx2"))) void schur_points_avx2(int lo, int hi) {
