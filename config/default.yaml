@@ -71,6 +71,19 @@ estimator:
   max_buffered_frames: 600
   # objects in the ego's solve (true) or solved after it with the ego poses held (false)
   joint_objects: false
+  # GNSS gate: a fix is taken when its innovation's chi-square (3 dof) against the fix noise plus the
+  # predicted position variance is at most this (16.27: p = 0.001; 0: every fix is taken); >= 0
+  gnss_gate_chi2: 16.27
+  # GNSS gate: growth of the predicted position sigma with the time since the last taken fix, m/s; >= 0
+  gnss_gate_drift: 0.2
+  # zero-velocity update at standstill: sigma of the zero-velocity factor, m/s (0: no ZUPT); >= 0
+  zupt_sigma_velocity: 0.01
+  # ZUPT: largest SHOE statistic of the IMU samples between keyframes (~1 at rest under imu_noise); > 0
+  zupt_imu_threshold: 3.0
+  # ZUPT: largest median displacement of the static features seen by both keyframes, px; >= 0
+  zupt_max_flow_px: 0.5
+  # ZUPT: fewest static features seen by both keyframes for vision to vouch for the standstill; >= 1
+  zupt_min_features: 20
 
 # vision front-end (frontend/frame.hpp)
 frontend:

@@ -246,6 +246,22 @@ TEST_CASE("strapdown mechanisation and Preintegration::predict agree and follow 
   CHECK(xs.R.minus(truth.R).norm() < 1e-6);
 }
 
+TEST_CASE_TEMPLATE("predicted_position_jacobian matches central differences of predict", S, double, float) {
+  const AnalyticTrajectory traj(dynavig::test::curving());
+  NavState<double> x0d = traj.state(1.0);
+  x0d.bg = V3(0.002, -0.001, 0.003);
+  x0d.ba = V3(0.03, -0.02, 0.01);
+  const NavState<S> x0 = x0d.template cast<S>();
+  // Linearised at zero bias, away from the state's, so the bias-correction terms are exercised.
+  const auto pim = integrate<S>(traj.samples(0.0, 3.0, 100.0), 1.0, 2.5, Eigen::Matrix<S, 3, 1>::Zero(),
+                                Eigen::Matrix<S, 3, 1>::Zero());
+  using Tangent = typename NavState<S>::Tangent;
+  const auto numeric = numeric_jacobian<3, 15, S>([&](const Tangent& a, const Tangent& b) {
+    return Eigen::Matrix<S, 3, 1>(pim.predict(x0.plus(a)).p - pim.predict(x0.plus(b)).p);
+  });
+  CHECK(jacobian_error(pim.predicted_position_jacobian(x0), numeric) < jacobian_tolerance<S>());
+}
+
 TEST_CASE("integrate_interval refuses samples that do not cover the interval, and interpolates the ends") {
   const AnalyticTrajectory traj(dynavig::test::curving());
   const auto samples = traj.samples(1.0, 2.0, 100.0);

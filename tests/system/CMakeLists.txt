@@ -24,3 +24,7 @@ endif()
 if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_test(test_no_imu SOURCES test_no_imu.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
 endif()
+# Fault injection through the replay (issue 9): GNSS outage and outliers, bad IMU, covered lens, detection faults, standstill.
+if(DYNAVIG_HAVE_OPENCV)
+  dynavig_add_test(test_faults SOURCES test_faults.cpp LIBS dynavig::vision dynavig::cholmod nlohmann_json::nlohmann_json)
+endif()

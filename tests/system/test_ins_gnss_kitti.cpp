@@ -195,9 +195,12 @@ TEST_CASE("INS/GNSS on KITTI drive 0042: real IMU, 1 Hz simulated GNSS, the whol
                                   << " failed), " << seconds << " s; horizontal error RMS " << rms(e_h) << " m, max " << max_of(e_h)
                                   << " m; vertical RMS " << rms(e_v) << " m, max " << max_of(e_v) << " m; yaw RMS " << rms(e_yaw)
                                   << " deg, max " << max_of(e_yaw) << " deg; roll/pitch RMS " << rms(e_tilt) << " deg, max "
-                                  << max_of(e_tilt) << " deg");
+                                  << max_of(e_tilt) << " deg; fixes rejected by the gate " << stats.gnss_rejected);
   CHECK(estimated == int(frames));
   CHECK(stats.failed_solves == 0);
+  // The fixes are good (the truth plus their stated noise): the gate at p = 0.001 a fix, ~0.12 expected
+  // rejections over 121 fixes; more than 2 (Poisson probability 3e-4) means its predicted covariance is wrong.
+  CHECK(stats.gnss_rejected <= 2);
   CHECK(stats.keyframes == int(std::count_if(input.begin(), input.end(), [](const auto& f) { return bool(f.gnss); })));
 
   // Bounds from the GNSS noise and the window's averaging. A frame's estimate is final when its keyframe leaves

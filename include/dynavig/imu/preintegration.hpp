@@ -192,6 +192,19 @@ class Preintegration {
     return j;
   }
 
+  // d predict(i).p / d i on i's tangent [dp, dphi, v, bg, ba] (NavState order, right-perturbed R): maps a
+  // covariance of state i to one of the predicted position (the GNSS gate, system/estimator.hpp).
+  Eigen::Matrix<Scalar, 3, 15> predicted_position_jacobian(const NavState<Scalar>& i) const {
+    Eigen::Matrix<Scalar, 3, 15> J = Eigen::Matrix<Scalar, 3, 15>::Zero();
+    const Matrix3 R = i.R.matrix();
+    J.template block<3, 3>(0, NavState<Scalar>::kP).setIdentity();
+    J.template block<3, 3>(0, NavState<Scalar>::kR) = -R * SO3<Scalar>::hat(corrected_p(i.bg, i.ba));
+    J.template block<3, 3>(0, NavState<Scalar>::kV) = dt_ * Matrix3::Identity();
+    J.template block<3, 3>(0, NavState<Scalar>::kBg) = R * J_p_bg();
+    J.template block<3, 3>(0, NavState<Scalar>::kBa) = R * J_p_ba();
+    return J;
+  }
+
  private:
   struct Step {
     Vector3 w0, a0, w1, a1;

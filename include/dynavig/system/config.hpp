@@ -160,6 +160,19 @@ void visit_config(V& v, EstimatorOptions& o) {
           "frames kept while waiting to initialise; older ones are reported as skipped");
   v.value("joint_objects", o.joint_objects, any_value(),
           "objects in the ego's solve (true) or solved after it with the ego poses held (false)");
+  v.value("gnss_gate_chi2", o.gnss_gate_chi2, non_negative(),
+          "GNSS gate: a fix is taken when its innovation's chi-square (3 dof) against the fix noise plus the predicted "
+          "position variance is at most this (16.27: p = 0.001; 0: every fix is taken)");
+  v.value("gnss_gate_drift", o.gnss_gate_drift, non_negative(),
+          "GNSS gate: growth of the predicted position sigma with the time since the last taken fix, m/s");
+  v.value("zupt_sigma_velocity", o.zupt_sigma_velocity, non_negative(),
+          "zero-velocity update at standstill: sigma of the zero-velocity factor, m/s (0: no ZUPT)");
+  v.value("zupt_imu_threshold", o.zupt_imu_threshold, positive(),
+          "ZUPT: largest SHOE statistic of the IMU samples between keyframes (~1 at rest under imu_noise)");
+  v.value("zupt_max_flow_px", o.zupt_max_flow_px, non_negative(),
+          "ZUPT: largest median displacement of the static features seen by both keyframes, px");
+  v.value("zupt_min_features", o.zupt_min_features, at_least(1),
+          "ZUPT: fewest static features seen by both keyframes for vision to vouch for the standstill");
 }
 
 template <typename V>

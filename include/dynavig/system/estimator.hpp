@@ -5,7 +5,8 @@
 // States: per keyframe a navigation state split into pose [p, q] and speed-bias [v, bg, ba]
 // (imu::SplitNavState); map points in N, eliminated by the Schur complement.
 // Factors: IMU preintegration between consecutive keyframes (re-integrated when the bias moves, DESIGN §4),
-// GNSS positions on the keyframe of their frame, static features (pixels, Huber), a prior on the first
+// GNSS positions on the keyframe of their frame (gated: EstimatorOptions::gnss_gate_chi2), static features
+// (pixels, Huber), zero velocity on keyframes found standing (EstimatorOptions::zupt_*), a prior on the first
 // keyframe until the first marginalisation, then the marginalisation prior.
 //
 // Initialisation (GNSS + IMU): frames are buffered until `init_fixes` GNSS fixes span at least
@@ -62,6 +63,7 @@
 #include "dynavig/imu/nav_state_prior.hpp"
 #include "dynavig/imu/preintegration.hpp"
 #include "dynavig/imu/split_nav_state.hpp"
+#include "dynavig/imu/zero_velocity.hpp"
 #include "dynavig/motion/constant_velocity_factor.hpp"
 #include "dynavig/solver/marginalization.hpp"
 #include "dynavig/solver/solver.hpp"
@@ -106,6 +108,32 @@ struct EstimatorOptions {
   // pull the ego (on dynavig-sim urban, with a keyframe every frame, the joint camera ATE was 0.099 m
   // against 0.061 m without objects).
   bool joint_objects = false;
+
+  // GNSS gate (issue 9): a fix is taken when its innovation nu = fix - predicted position passes
+  //   sum_i nu_i^2 / (sigma_fix_i^2 + e_i^2 + (gnss_gate_drift dt)^2) <= gnss_gate_chi2,
+  // with e the disagreement of the last taken fix with its keyframe after that keyframe's solve (how far
+  // the estimate still is from the fixes: large right after an outage, ~cm in fused operation) and dt the
+  // time since that fix. The predicted variance grows with the time since the last taken fix, so a gate
+  // that rejects cannot lock out: after a 30 s outage the drift term alone is 6 m (0.2 m/s, the VIO drift
+  // measured on dynavig-sim urban: 5.9 m in 30 s), while 1 s after a taken fix it is 0.2 m and a 20 m jump
+  // is 100 sigma away. A fix this rejects gets a second test against the predicted position covariance
+  // (fits_predicted_covariance), which grows as fast as the prediction really drifts (quadratically for an
+  // INS). 16.27: chi-square with 3 degrees of freedom at p = 0.001 (one good fix in 1000 rejected when the
+  // variances are right). 0: every fix is taken.
+  double gnss_gate_chi2 = 16.27;
+  double gnss_gate_drift = 0.2;  // m/s, growth of the predicted position sigma since the last taken fix
+  // Zero-velocity update (imu/zero_velocity.hpp): a keyframe whose interval since the previous keyframe is
+  // still to both the IMU (SHOE statistic <= zupt_imu_threshold, ~1 at rest under imu_noise) and vision (the
+  // median displacement of the static features both keyframes see <= zupt_max_flow_px, over at least
+  // zupt_min_features of them) gets a zero-velocity factor with sigma zupt_sigma_velocity. Both are needed:
+  // a constant velocity on a straight road looks like rest to the IMU, and an empty view (lens covered) says
+  // nothing. Without vision or IMU there is no ZUPT. zupt_sigma_velocity 0: off.
+  double zupt_sigma_velocity = 0.01;  // m/s: a standing car's rocking
+  double zupt_imu_threshold = 3.0;
+  // 0.5 px: ~0.05 m of travel for a point 20 m ahead and 5 m aside (f = 720 px: 720 * 5 / 20^2 px per m),
+  // ten times the front-end's tracking noise (~0.03 px on dynavig-sim).
+  double zupt_max_flow_px = 0.5;
+  int zupt_min_features = 20;
 };
 
 struct FeatureMeasurement {
@@ -144,6 +172,8 @@ struct EstimatorStats {
   int points = 0;            // in the window after the last solve
   int observations = 0;      // static feature observations in the window
   int removed_outliers = 0;  // in total
+  int gnss_rejected = 0;     // fixes the GNSS gate held back, in total
+  int zupt_keyframes = 0;    // keyframes given a zero-velocity factor, in total
   double last_solve_ms = 0;
   double last_marginalize_ms = 0;
   double last_cost = 0;
@@ -221,6 +251,7 @@ class Estimator {
   using GnssResidual = imu::SplitNavState<gnss::GnssFactor<double>>;
   using PriorResidual = imu::SplitNavState<imu::NavStatePrior<double>>;
   using MotionResidual = imu::SplitNavState<motion::ConstantVelocityFactor<double>>;
+  using ZeroVelocityResidual = imu::SplitNavState<imu::ZeroVelocityFactor<double>>;
 
   // A frame after a keyframe that is not one itself: the IMU preintegrated from the keyframe, propagated
   // from the keyframe's final state when it is released (or the keyframe's state repeated when the frame was
@@ -240,6 +271,7 @@ class Estimator {
     std::array<double, 9> speed_bias{};
     std::optional<imu::Preintegration<double>> from_previous;  // previous keyframe -> this one
     std::optional<GnssMeasurement> gnss;
+    bool standstill = false;  // zero-velocity factor (EstimatorOptions::zupt_*)
     std::vector<FeatureMeasurement> features;
     std::vector<Follower> followers;
   };
@@ -490,6 +522,7 @@ class Estimator {
     ++stats_.keyframes;
     if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
     optimize();
+    if (window_.back()->gnss) took_fix(*window_.back());
   }
 
   void process(const FrameMeasurement& f) {
@@ -531,13 +564,20 @@ class Estimator {
     if (options_.use_gnss && f.gnss) {
       GnssMeasurement g = *f.gnss;
       g.p_N += predicted.v * (f.t - g.t);  // to the frame time (zero when the fix is at the frame)
-      kf->gnss = g;
+      if (gate_passes(g, predicted.p, f.t) ||
+          fits_predicted_covariance(g, predicted.p, kf->from_previous ? &*kf->from_previous : nullptr, f.t - last.t)) {
+        kf->gnss = g;
+      } else {
+        ++stats_.gnss_rejected;
+      }
     }
     if (options_.use_vision) {
       for (const auto& feature : f.features) {
         if (feature.pixel.allFinite()) kf->features.push_back(feature);
       }
     }
+    kf->standstill = standing_since(last, *kf);
+    stats_.zupt_keyframes += kf->standstill;
     window_.push_back(std::move(kf));
     ++stats_.keyframes;
     if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
@@ -545,7 +585,87 @@ class Estimator {
     triangulate_new();
     remove_outliers();  // new views of known points that do not fit (behind the camera, moved) stay out
     optimize();
+    if (window_.back()->gnss) took_fix(*window_.back());
     if (int(window_.size()) > options_.window_size) marginalize_oldest();
+  }
+
+  // The GNSS gate (EstimatorOptions::gnss_gate_chi2): does fix g (at time t) fit the predicted position?
+  bool gate_passes(const GnssMeasurement& g, const Eigen::Vector3d& p_predicted, double t) const {
+    const Eigen::Vector3d nu = g.p_N - p_predicted;
+    if (!nu.allFinite() || !g.sigma.allFinite()) return false;
+    if (!(options_.gnss_gate_chi2 > 0) || !gate_) return true;
+    const double drift = options_.gnss_gate_drift * std::max(0.0, t - gate_->t);
+    const Eigen::Vector3d var = g.sigma.cwiseAbs2() + gate_->e2 + Eigen::Vector3d::Constant(drift * drift);
+    return nu.cwiseAbs2().cwiseQuotient(var).sum() <= options_.gnss_gate_chi2;
+  }
+  // The gate's second test, for a fix the linear-drift allowance rejected: the innovation against the
+  // covariance of the predicted position, Sigma_p = J Sigma_k J^T + R_k P_pp R_k^T, with Sigma_k the newest
+  // keyframe's marginal covariance in the window (the inverse of the reduced information at its estimate: what
+  // the IMU, vision, fixes and the marginalisation prior leave uncertain), J the prediction's Jacobian
+  // p = p_k + v_k T + g T^2 / 2 + R_k dp(bg, ba) on [dp, dphi, v, bg, ba] and P_pp the preintegration's position
+  // noise (without an IMU: p = p_k + v_k T). An INS whose attitude and biases are loosely known gets a wide gate
+  // and a well-held VIO window a narrow one; it costs a linearisation of the window, paid only here.
+  bool fits_predicted_covariance(const GnssMeasurement& g, const Eigen::Vector3d& p_predicted,
+                                 const imu::Preintegration<double>* pim, double T) {
+    const Eigen::Vector3d nu = g.p_N - p_predicted;
+    if (!nu.allFinite() || !g.sigma.allFinite()) return false;
+    solver::Problem<double> problem;
+    build(problem, false);
+    solver::Solver<double> solver;
+    Eigen::MatrixXd S;
+    Eigen::VectorXd b;
+    if (!solver.reduced_system(problem, solver::SolverOptions{}, &S, &b)) return false;
+    const Keyframe& kf = *window_.back();
+    const int pose_off = solver.layout().pose_offset[problem.block_id(kf.pose.data())];
+    const int sb_off = solver.layout().pose_offset[problem.block_id(kf.speed_bias.data())];
+    if (pose_off < 0 || sb_off < 0) return false;
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return false;
+    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 15);
+    E.block<6, 6>(pose_off, 0).setIdentity();
+    E.block<9, 9>(sb_off, 6).setIdentity();
+    const Eigen::MatrixXd X = ldlt.solve(E);
+    Eigen::Matrix<double, 15, 15> Sigma_k;
+    Sigma_k.block<6, 15>(0, 0) = X.block(pose_off, 0, 6, 15);
+    Sigma_k.block<9, 15>(6, 0) = X.block(sb_off, 0, 9, 15);
+    const NavState<double> x = state_of(kf);
+    Eigen::Matrix<double, 3, 15> J = Eigen::Matrix<double, 3, 15>::Zero();
+    Eigen::Matrix3d Sigma_p = Eigen::Matrix3d::Zero();
+    if (pim) {
+      J = pim->predicted_position_jacobian(x);
+      Sigma_p = x.R.matrix() * pim->covariance().block<3, 3>(6, 6) * x.R.matrix().transpose();
+    } else {
+      J.block<3, 3>(0, NavState<double>::kP).setIdentity();
+      J.block<3, 3>(0, NavState<double>::kV) = T * Eigen::Matrix3d::Identity();
+    }
+    Sigma_p += J * Sigma_k * J.transpose();
+    Sigma_p += g.sigma.cwiseAbs2().asDiagonal();
+    const Eigen::LDLT<Eigen::Matrix3d> innovation(Sigma_p);
+    if (innovation.info() != Eigen::Success || !(innovation.vectorD().minCoeff() > 0)) return false;
+    return nu.dot(innovation.solve(nu)) <= options_.gnss_gate_chi2;
+  }
+
+  // After the solve of a keyframe with a taken fix: what the gate predicts from next.
+  void took_fix(const Keyframe& kf) {
+    const Eigen::Vector3d e = pose_of(kf).translation() - kf.gnss->p_N;
+    gate_ = GateState{kf.t, e.allFinite() ? Eigen::Vector3d(e.cwiseAbs2()) : Eigen::Vector3d::Constant(1e6)};
+  }
+
+  // ZUPT test (EstimatorOptions::zupt_*) for the interval between keyframes `prev` and `kf`.
+  bool standing_since(const Keyframe& prev, const Keyframe& kf) const {
+    if (!(options_.zupt_sigma_velocity > 0) || !options_.use_imu || !options_.use_vision) return false;
+    std::unordered_map<std::int64_t, Eigen::Vector2d> before;
+    for (const auto& f : prev.features) before.emplace(f.id, f.pixel);
+    std::vector<double> flow;
+    for (const auto& f : kf.features) {
+      const auto it = before.find(f.id);
+      if (it != before.end()) flow.push_back((f.pixel - it->second).norm());
+    }
+    if (int(flow.size()) < std::max(1, options_.zupt_min_features)) return false;
+    std::nth_element(flow.begin(), flow.begin() + flow.size() / 2, flow.end());
+    if (!(flow[flow.size() / 2] <= options_.zupt_max_flow_px)) return false;
+    const auto T = imu::standstill_statistic(imu_, prev.t, kf.t, options_.imu_noise, options_.gravity.norm());
+    return T && *T <= options_.zupt_imu_threshold;
   }
 
   // Without an IMU the constant-velocity prediction keeps the previous keyframe's attitude, off by the turn
@@ -654,6 +774,9 @@ class Estimator {
                            {pose_id(k - 1), sb_id(k - 1), pose_id(k), sb_id(k)});
     }
     for (int k = 0; k < (only_oldest ? 1 : K); ++k) {
+      if (window_[k]->standstill) {
+        problem.add_residual(ZeroVelocityResidual(imu::ZeroVelocityFactor<double>(options_.zupt_sigma_velocity)), {pose_id(k), sb_id(k)});
+      }
       if (!window_[k]->gnss) continue;
       const auto& g = *window_[k]->gnss;
       problem.add_residual(GnssResidual(gnss::GnssFactor<double>::from_sigmas(g.p_N, g.sigma)), {pose_id(k), sb_id(k)});
@@ -864,6 +987,13 @@ class Estimator {
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
   std::optional<ObjectTracker> tracker_;
+  // The GNSS gate's reference: the time of the last taken fix and e^2, its keyframe's squared disagreement
+  // with it after the solve (per axis).
+  struct GateState {
+    double t;
+    Eigen::Vector3d e2;
+  };
+  std::optional<GateState> gate_;
 };
 
 }  // namespace dynavig::system

@@ -807,7 +807,8 @@ inline nlohmann::ordered_json replay_metrics(const ReplayOptions& o, const Repla
                {"seed", o.seed}, {"fixes", in.gnss.size()}};
   j["imu"] = in.imu_report;
   j["estimator"] = {{"keyframes", r.stats.keyframes}, {"solves", r.stats.solves}, {"failed_solves", r.stats.failed_solves},
-                    {"removed_outliers", r.stats.removed_outliers}, {"max_window_keyframes", r.max_window},
+                    {"removed_outliers", r.stats.removed_outliers}, {"gnss_rejected", r.stats.gnss_rejected},
+                    {"zupt_keyframes", r.stats.zupt_keyframes}, {"max_window_keyframes", r.max_window},
                     {"max_map_points", r.max_points}, {"max_object_tracks", r.max_object_tracks}};
   j["warnings"] = r.warnings;
   return j;
