@@ -31,10 +31,14 @@ const WindowProblem& window(int keyframes, int points_per_frame) {
 
 constexpr int kIterations = 10;
 
+// warm: one Solver for all the samples, as a sliding-window caller keeps it (its buffers are reused; the
+// structure is analysed in every solve); cold: a new Solver per solve, allocating and first touching them.
 void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
-                 dynavig::solver::LinearSolverType linear_solver = dynavig::solver::LinearSolverType::kAuto) {
+                 dynavig::solver::LinearSolverType linear_solver = dynavig::solver::LinearSolverType::kAuto,
+                 bool warm = true) {
   const WindowProblem& w = window(keyframes, points_per_frame);
   dynavig::solver::SolverSummary summary;
+  dynavig::solver::Solver<double> kept;
   for (auto _ : state) {
     state.PauseTiming();
     WindowProblem::State values = w.initial();
@@ -46,7 +50,7 @@ void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
     options.max_iterations = kIterations;
     options.num_threads = 1;
     options.linear_solver = linear_solver;
-    summary = dynavig::solver::Solver<double>().solve(problem, options);
+    summary = warm ? kept.solve(problem, options) : dynavig::solver::Solver<double>().solve(problem, options);
   }
   state.counters["final_cost"] = summary.final_cost;
   state.counters["iterations"] = summary.iterations;
@@ -107,6 +111,9 @@ void run_ceres(benchmark::State& state, int keyframes, int points_per_frame, cer
 }  // namespace
 
 BENCHMARK_CAPTURE(run_dynavig, dynavig, 10, 150)->Name("Window10/dynavig")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_dynavig, cold, 10, 150, dynavig::solver::LinearSolverType::kAuto, false)
+    ->Name("Window10/dynavig_cold")
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_dynavig, dense, 10, 150, dynavig::solver::LinearSolverType::kDense)
     ->Name("Window10/dynavig_dense")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_dynavig, simplicial, 10, 150, dynavig::solver::LinearSolverType::kSimplicial)

@@ -3,7 +3,8 @@
 // SPARSE_SCHUR) on the same residuals: the project's factors (system/viw_problem.hpp), which Ceres sees
 // through a generic ceres::CostFunction adapter with their analytic Jacobians (the ambient Jacobian is
 // [tangent Jacobian, 0] and the pose manifold's PlusJacobian is [I; 0], so Ceres' tangent Jacobian is
-// exactly the factor's). Each sample is the wall clock of one solve, with the problem built beforehand;
+// exactly the factor's). Each sample is the wall clock of one solve, with the problem built beforehand
+// (Ceres, as its API has it, sets up its program and linear solver inside each Solve);
 // google-benchmark reports the median over the repetitions. Counters: final_cost, iterations.
 //
 //   build/bin/dynavig-bench-solver --benchmark_filter=WindowFile
@@ -56,7 +57,10 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void bench_dynavig(benchmark::State& state) {
+// warm: one Solver kept across the samples, as the estimator keeps one across its windows (its buffers are
+// reused; the structure is still analysed in every solve); cold: a new Solver per sample, which also pays
+// for allocating its buffers and the first touch of their pages.
+void bench_dynavig(benchmark::State& state, bool warm) {
   const dynavig::io::ViwWindow* w = window();
   if (!w) {
     state.SkipWithError("window10.viw missing or unreadable");
@@ -67,9 +71,11 @@ void bench_dynavig(benchmark::State& state) {
   options.max_iterations = kMaxIterations;
   options.num_threads = 1;
   dynavig::solver::SolverSummary summary;
+  static dynavig::solver::Solver<double> kept;
   for (auto _ : state) {
     vp.set_initial();
-    dynavig::solver::Solver<double> solver;
+    dynavig::solver::Solver<double> fresh;
+    dynavig::solver::Solver<double>& solver = warm ? kept : fresh;
     const auto t0 = std::chrono::steady_clock::now();
     summary = solver.solve(vp.problem(), options);
     state.SetIterationTime(seconds_since(t0));
@@ -161,7 +167,9 @@ void register_all() {
     b->Iterations(1)->Repetitions(kRepetitions)->ReportAggregatesOnly(true)->UseManualTime()->Unit(
         benchmark::kMillisecond);
   };
-  configure(benchmark::RegisterBenchmark("WindowFile/dynavig", bench_dynavig));
+  configure(benchmark::RegisterBenchmark("WindowFile/dynavig", [](benchmark::State& s) { bench_dynavig(s, true); }));
+  configure(
+      benchmark::RegisterBenchmark("WindowFile/dynavig_cold", [](benchmark::State& s) { bench_dynavig(s, false); }));
 #ifdef DYNAVIG_HAVE_CERES
   configure(benchmark::RegisterBenchmark("WindowFile/ceres_dense_schur",
                                          [](benchmark::State& s) { bench_ceres(s, ceres::DENSE_SCHUR); }));

@@ -39,8 +39,9 @@ VectorX camera_error(const BAState& est, const BAState& truth, const solver::Pro
 bool within_chi2(double value, double dof, double z = 5.0) { return std::abs(value - dof) <= z * std::sqrt(2.0 * dof); }
 
 // The full (non-reduced) damped normal equations, built from the stored Jacobians.
-VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver::SystemLayout& layout, double lambda,
+VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver::Solver<double>& solver, double lambda,
                                   const solver::SolverOptions& options) {
+  const solver::SystemLayout& layout = solver.layout();
   const int n = layout.reduced_size;
   int num_points = 0;
   for (int b = 0; b < problem.num_blocks(); ++b) num_points += layout.point_index[b] >= 0 ? 1 : 0;
@@ -55,13 +56,13 @@ VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver
     const auto& group = problem.group(g);
     const int m = group.num_residuals();
     for (int l = 0; l < group.size(); ++l, row += m) {
-      r.segment(row, m) = Eigen::Map<const VectorX>(group.residual(l, 0), m);
+      r.segment(row, m) = Eigen::Map<const VectorX>(group.residual(l, solver.group_storage(g)), m);
       for (int k = 0; k < group.num_blocks(); ++k) {
         const int b = group.block_ids(l)[k];
         if (layout.pose_offset[b] < 0 && layout.point_index[b] < 0) continue;
         const int t = group.tangent_size(k);
         J.block(row, column(b), m, t) =
-            Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(group.jacobian(l, k, 0), m, t);
+            Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(group.jacobian(l, k, solver.group_storage(g)), m, t);
       }
     }
   }
@@ -115,7 +116,7 @@ TEST_CASE("the Schur-complement step equals the step of the full normal equation
     REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
     VectorX schur(dx_pose.size() + dx_points.size());
     schur << dx_pose, dx_points;
-    const VectorX full = full_normal_equation_step(problem, s.layout(), lambda, solver::SolverOptions());
+    const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
     CAPTURE(lambda);
     CHECK((schur - full).norm() <= 1e-9 * full.norm());
   }
@@ -197,6 +198,35 @@ TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one
     results.push_back(state);
   }
   solver::detail::simd_dispatch_allowed() = true;
+  CHECK(std::memcmp(results[1].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
+  CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
+}
+
+TEST_CASE("a solver kept across problems gives the solutions of a new one") {
+  // The kept solver reuses its workspace (Jacobian storage, H, S, W) sized by a larger, different problem
+  // first: nothing of it may leak into the next solve.
+  solver::Solver<double> kept;
+  solver::SolverOptions options;
+  options.max_iterations = 8;
+  {
+    const BAScene larger = make_ba_scene(12, 200, 1.0, 11);
+    BAState state = perturbed_state(larger, 0.02, 0.2, 0.2, 12);
+    solver::Problem<double> problem;
+    build_ba_problem(larger, state, problem);
+    kept.solve(problem, options);
+  }
+  const BAScene scene = make_ba_scene(8, 100, 1.0, 13);
+  std::vector<BAState> results;
+  std::vector<double> costs;
+  for (bool reuse : {true, false}) {
+    BAState state = perturbed_state(scene, 0.02, 0.2, 0.2, 14);
+    solver::Problem<double> problem;
+    build_ba_problem(scene, state, problem);
+    solver::Solver<double> fresh;
+    costs.push_back((reuse ? kept : fresh).solve(problem, options).final_cost);
+    results.push_back(state);
+  }
+  CHECK(costs[0] == costs[1]);
   CHECK(std::memcmp(results[1].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
   CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
 }

@@ -57,27 +57,27 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
   int tangent_size(int k) const override { return prior_.tangent_sizes[k]; }
   const int* block_ids(int) const override { return ids_.data(); }
   int* w_slots(int) override { return slots_.data(); }
-  void allocate(int num_buffers) override {
-    for (int b = 0; b < num_buffers; ++b) residual_[b].resize(prior_.r0.size());
-  }
+  std::size_t storage_size() const override { return std::size_t(prior_.r0.size()); }
 
-  Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout&, int buffer,
-                  bool) override {
+  Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout&, bool,
+                  Scalar* storage) const override {
     if (begin >= end) return Scalar(0);
     VectorX delta(total_tangent_);
     for (std::size_t k = 0; k < ids_.size(); ++k) {
       prior_.minus[k](values[ids_[k]], prior_.linearization_points[k].data(), delta.data() + offsets_[k]);
     }
-    residual_[buffer] = prior_.r0 + prior_.J * delta;
-    if (!residual_[buffer].allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
-    return Scalar(0.5) * residual_[buffer].squaredNorm();
+    Eigen::Map<VectorX> r(storage, prior_.r0.size());
+    r = prior_.r0 + prior_.J * delta;
+    if (!r.allFinite()) return std::numeric_limits<Scalar>::quiet_NaN();
+    return Scalar(0.5) * r.squaredNorm();
   }
 
-  void add_pose_row(int, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const override {
+  void add_pose_row(int, int k, const SystemLayout& layout, const Scalar* storage,
+                    Scalar* H, int ld, Scalar* g) const override {
     const int row = layout.pose_offset[ids_[k]];
     const int tk = prior_.tangent_sizes[k];
     const auto Jk = prior_.J.middleCols(offsets_[k], tk);
-    Eigen::Map<VectorX>(g + row, tk) += Jk.transpose() * residual_[buffer];
+    Eigen::Map<VectorX>(g + row, tk) += Jk.transpose() * stored_residual(storage);
     for (std::size_t m = 0; m < ids_.size(); ++m) {
       const int col = layout.pose_offset[ids_[m]];
       if (col < 0 || col > row) continue;
@@ -87,10 +87,11 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
     }
   }
 
-  void add_point(int, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp, Scalar* W) const override {
+  void add_point(int, int k, const SystemLayout& layout, const Scalar* storage,
+                 Scalar* V, Scalar* gp, Scalar* W) const override {
     const auto Jp = prior_.J.middleCols(offsets_[k], 3);
     Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += Jp.transpose() * Jp;
-    Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += Jp.transpose() * residual_[buffer];
+    Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += Jp.transpose() * stored_residual(storage);
     for (std::size_t m = 0; m < ids_.size(); ++m) {
       if (int(m) == k || layout.pose_offset[ids_[m]] < 0) continue;
       const int tm = prior_.tangent_sizes[m];
@@ -99,17 +100,18 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
     }
   }
 
-  const Scalar* residual(int, int buffer) const override { return residual_[buffer].data(); }
+  const Scalar* residual(int, const Scalar* storage) const override { return storage; }
   // The prior keeps its Jacobian as one dense matrix; block k is a column range of it (column-major).
-  const Scalar* jacobian(int, int, int) const override { return nullptr; }
+  const Scalar* jacobian(int, int, const Scalar*) const override { return nullptr; }
 
  private:
+  Eigen::Map<const VectorX> stored_residual(const Scalar* storage) const { return {storage, prior_.r0.size()}; }
+
   LinearPrior<Scalar> prior_;
   std::vector<int> ids_;
   std::vector<int> slots_;
   std::vector<int> offsets_;
   int total_tangent_ = 0;
-  VectorX residual_[2];
 };
 
 // Adds `prior` to `problem` (its blocks are added if missing, with the prior's minus; plus must then be

@@ -53,32 +53,37 @@ class ResidualGroupBase {
   virtual const int* block_ids(int l) const = 0;
   // Slots of the pose-point coupling W for residual l (one per block, -1 where unused).
   virtual int* w_slots(int l) = 0;
-  virtual void allocate(int num_buffers) = 0;
+  // Scalars of workspace for the group's residuals and Jacobians; the caller (the solver) owns it, so a
+  // solver kept across problems reuses it.
+  virtual std::size_t storage_size() const = 0;
 
-  // Evaluates residuals [begin, end) at the block values `values` (indexed by block id) into buffer
-  // `buffer`, with tangent Jacobians when `jacobians`, applying the robust correction. Returns the cost
-  // 0.5 sum rho(|r|^2), or NaN when a residual fails or is not finite.
-  virtual Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout, int buffer,
-                          bool jacobians) = 0;
+  // Evaluates residuals [begin, end) at the block values `values` (indexed by block id) into `storage`
+  // (storage_size() scalars; one buffer: once the solver has accumulated them, a rejected trial's residuals
+  // are never read), with tangent Jacobians when `jacobians`, applying the robust correction. Returns the
+  // cost 0.5 sum rho(|r|^2), or NaN when a residual fails or is not finite. The other calls read `storage`.
+  virtual Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout,
+                          bool jacobians, Scalar* storage) const = 0;
   // H(row block of block k, lower part) += J_k^T J_m for the residual's free blocks m at or before k;
   // g(k) += J_k^T r. H is column-major with leading dimension ld.
-  virtual void add_pose_row(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const = 0;
+  virtual void add_pose_row(int l, int k, const SystemLayout& layout, const Scalar* storage,
+                            Scalar* H, int ld, Scalar* g) const = 0;
   // add_pose_row for every residual l (in index order) and each of its blocks k with offset in [lo, hi).
-  virtual void add_pose_rows(int lo, int hi, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const {
+  virtual void add_pose_rows(int lo, int hi, const SystemLayout& layout, const Scalar* storage,
+                             Scalar* H, int ld, Scalar* g) const {
     for (int l = 0; l < size(); ++l) {
       const int* ids = block_ids(l);
       for (int k = 0; k < num_blocks(); ++k) {
         const int off = layout.pose_offset[ids[k]];
-        if (off >= lo && off < hi) add_pose_row(l, k, layout, buffer, H, ld, g);
+        if (off >= lo && off < hi) add_pose_row(l, k, layout, storage, H, ld, g);
       }
     }
   }
   // For residual l's eliminated block k: V += J_k^T J_k, gp += J_k^T r, W(slot of m) += J_m^T J_k.
-  virtual void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
+  virtual void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
                          Scalar* W) const = 0;
   // Raw access for marginalisation: whitened, corrected residual and row-major Jacobian of block k.
-  virtual const Scalar* residual(int l, int buffer) const = 0;
-  virtual const Scalar* jacobian(int l, int k, int buffer) const = 0;
+  virtual const Scalar* residual(int l, const Scalar* storage) const = 0;
+  virtual const Scalar* jacobian(int l, int k, const Scalar* storage) const = 0;
   virtual int tangent_size(int k) const = 0;
 };
 
@@ -105,15 +110,13 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   const int* block_ids(int l) const override { return blocks_[l].data(); }
   int* w_slots(int l) override { return slots_[l].data(); }
 
-  void allocate(int num_buffers) override {
-    for (int b = 0; b < num_buffers; ++b) storage_[b].resize(std::size_t(size()) * kStride);
-  }
+  std::size_t storage_size() const override { return std::size_t(size()) * kStride; }
 
-  Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout, int buffer,
-                  bool want_jacobians) override {
+  Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout,
+                  bool want_jacobians, Scalar* storage) const override {
     Scalar cost(0);
     for (int l = begin; l < end; ++l) {
-      Scalar* out = storage_[buffer].data() + std::size_t(l) * kStride;
+      Scalar* out = storage + std::size_t(l) * kStride;
       const Scalar* block_values[K];
       Scalar* jacobians[K];
       for (int k = 0; k < K; ++k) {
@@ -150,30 +153,32 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     return cost;
   }
 
-  void add_pose_row(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const override {
-    static_dispatch_rows(l, k, layout, buffer, H, ld, g, std::make_integer_sequence<int, K>());
+  void add_pose_row(int l, int k, const SystemLayout& layout, const Scalar* storage,
+                    Scalar* H, int ld, Scalar* g) const override {
+    static_dispatch_rows(l, k, layout, storage, H, ld, g, std::make_integer_sequence<int, K>());
   }
 
   // The same loop as the base's, with the calls resolved at compile time.
-  void add_pose_rows(int lo, int hi, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const override {
+  void add_pose_rows(int lo, int hi, const SystemLayout& layout, const Scalar* storage,
+                     Scalar* H, int ld, Scalar* g) const override {
     for (int l = 0; l < size(); ++l) {
       for (int k = 0; k < K; ++k) {
         const int off = layout.pose_offset[blocks_[l][k]];
-        if (off >= lo && off < hi) ResidualGroup::add_pose_row(l, k, layout, buffer, H, ld, g);
+        if (off >= lo && off < hi) ResidualGroup::add_pose_row(l, k, layout, storage, H, ld, g);
       }
     }
   }
 
-  void add_point(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp,
+  void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
                  Scalar* W) const override {
-    add_point_impl(l, k, layout, buffer, V, gp, W, std::make_integer_sequence<int, K>());
+    add_point_impl(l, k, layout, storage, V, gp, W, std::make_integer_sequence<int, K>());
   }
 
-  const Scalar* residual(int l, int buffer) const override {
-    return storage_[buffer].data() + std::size_t(l) * kStride;
+  const Scalar* residual(int l, const Scalar* storage) const override {
+    return storage + std::size_t(l) * kStride;
   }
-  const Scalar* jacobian(int l, int k, int buffer) const override {
-    return storage_[buffer].data() + std::size_t(l) * kStride + M + kJacobianOffset[k];
+  const Scalar* jacobian(int l, int k, const Scalar* storage) const override {
+    return storage + std::size_t(l) * kStride + M + kJacobianOffset[k];
   }
 
  private:
@@ -215,21 +220,21 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 
   // H block (row block of k, column block of m) += J_k^T J_m for each free m with offset <= offset of k.
   template <int... ms>
-  void static_dispatch_rows(int l, int k, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g,
+  void static_dispatch_rows(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld, Scalar* g,
                             std::integer_sequence<int, ms...>) const {
     // Select the compile-time k, then loop over the compile-time m's.
-    (void)std::initializer_list<int>{(ms == k ? (add_row_for<ms>(l, layout, buffer, H, ld, g), 0) : 0)...};
+    (void)std::initializer_list<int>{(ms == k ? (add_row_for<ms>(l, layout, storage, H, ld, g), 0) : 0)...};
   }
 
   template <int k>
-  void add_row_for(int l, const SystemLayout& layout, int buffer, Scalar* H, int ld, Scalar* g) const {
+  void add_row_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld, Scalar* g) const {
     constexpr int Tk = R::kTangentSizes[k];
-    const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
+    const Scalar* base = storage + std::size_t(l) * kStride;
     Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
     const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
     const int row = layout.pose_offset[blocks_[l][k]];
     Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += Jk.transpose() * r;
-    // Local copies: a store into H could alias the Jacobians in storage_, which made every product reload them.
+    // Local copies: a store into H could alias the Jacobians in storage, which made every product reload them.
     const Eigen::Matrix<Scalar, Tk, M> JkT = Jk.transpose();
     add_row_columns<k>(l, layout, base, JkT, H, ld, row, std::make_integer_sequence<int, K>());
   }
@@ -276,15 +281,15 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   }
 
   template <int... ms>
-  void add_point_impl(int l, int k, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp, Scalar* W,
+  void add_point_impl(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W,
                       std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, buffer, V, gp, W), 0) : 0)...};
+    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, storage, V, gp, W), 0) : 0)...};
   }
 
   template <int k>
-  void add_point_for(int l, const SystemLayout& layout, int buffer, Scalar* V, Scalar* gp, Scalar* W) const {
+  void add_point_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W) const {
     if constexpr (R::kTangentSizes[k] == 3) {
-      const Scalar* base = storage_[buffer].data() + std::size_t(l) * kStride;
+      const Scalar* base = storage + std::size_t(l) * kStride;
       Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
       // Local copies in the layouts of the maps (as in add_row_for: stores into V, g_p, W could alias them).
       const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
@@ -313,7 +318,6 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   std::vector<std::array<int, K>> blocks_;
   std::vector<std::array<int, K>> slots_;
   std::vector<Loss<Scalar>> losses_;
-  std::vector<Scalar> storage_[2];  // [r | J_0 | J_1 ...] per residual; two buffers: current and trial
 };
 
 template <typename Scalar>

@@ -151,7 +151,7 @@ class Solver {
     auto seconds_since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
     auto t0 = Clock::now();
-    Scalar cost = evaluate(current_values_, active_, true);
+    Scalar cost = evaluate(current_values_, true);
     summary.time_linearize += seconds_since(t0);
     summary.initial_cost = summary.final_cost = double(cost);
     if (!std::isfinite(double(cost))) {
@@ -212,7 +212,8 @@ class Solver {
       t0 = Clock::now();
       const Scalar predicted = model_decrease();
       apply_step();
-      const Scalar trial_cost = evaluate(trial_values_, 1 - active_, true);
+      // The trial's Jacobians serve the next linearisation; after the last allowed iteration there is none.
+      const Scalar trial_cost = evaluate(trial_values_, summary.iterations < options.max_iterations);
       summary.time_evaluate += seconds_since(t0);
 
       const bool finite = std::isfinite(double(trial_cost)) && std::isfinite(double(predicted));
@@ -283,6 +284,8 @@ class Solver {
 
   // The layout of the last solve / linearisation: where each block sits in the reduced system.
   const SystemLayout& layout() const { return layout_; }
+  // Group g's residuals and Jacobians at the values last evaluated (ResidualGroupBase::residual, jacobian).
+  const Scalar* group_storage(int g) const { return storage_.data() + storage_begin_[std::size_t(g)]; }
 
  private:
   struct ResidualRef {
@@ -310,7 +313,7 @@ class Solver {
     if (!build_structure(problem, options, unused)) return false;
     problem_ = &problem;
     options_ = options;
-    if (!std::isfinite(double(evaluate(current_values_, active_, true)))) return false;
+    if (!std::isfinite(double(evaluate(current_values_, true)))) return false;
     accumulate();
     return true;
   }
@@ -348,13 +351,20 @@ class Solver {
     summary.reduced_size = offset;
     summary.num_points = points;
 
-    point_residuals_.assign(points, {});
-    point_poses_.assign(points, {});
-    pose_residuals_.assign(nb, {});
-    pose_points_.assign(nb, {});
+    // Cleared, not reassigned: a Solver kept across solves (as the estimator keeps it) reuses the lists'
+    // memory instead of freeing and reallocating a few thousand of them per solve.
+    reset_lists(point_residuals_, points);
+    reset_lists(point_poses_, points);
+    reset_lists(pose_residuals_, nb);
+    reset_lists(pose_points_, nb);
+    // The groups' residuals and Jacobians live in the solver's workspace (reused across solves).
+    storage_begin_.assign(std::size_t(problem.num_groups()) + 1, 0);
+    for (int g = 0; g < problem.num_groups(); ++g) {
+      storage_begin_[std::size_t(g) + 1] = storage_begin_[std::size_t(g)] + problem.group(g).storage_size();
+    }
+    storage_.resize(storage_begin_.back());
     for (int g = 0; g < problem.num_groups(); ++g) {
       auto& group = problem.group(g);
-      group.allocate(2);
       for (int l = 0; l < group.size(); ++l) {
         const int* ids = group.block_ids(l);
         int point_slot = -1;
@@ -459,7 +469,6 @@ class Solver {
       const bool free = layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0;
       trial_values_[b] = free ? trial_storage_.data() + ambient_offset_[b] : problem.block(b).values;
     }
-    active_ = 0;
     // Workers for the parallel stages, kept across solves with the same thread count.
     if (options.num_threads <= 1) {
       pool_.reset();
@@ -469,6 +478,12 @@ class Solver {
 
     summary.linear_solver = make_linear_solver(problem, options);
     return true;
+  }
+
+  template <typename T>
+  static void reset_lists(std::vector<std::vector<T>>& lists, int count) {
+    lists.resize(std::size_t(count));
+    for (auto& list : lists) list.clear();
   }
 
   // The dense back end, factorising the free blocks that no point couples first (in offset order), then the
@@ -552,14 +567,15 @@ class Solver {
     return LinearSolverType::kSimplicial;
   }
 
-  // Cost at `values`, filling buffer `buffer` with residuals (and Jacobians).
-  Scalar evaluate(const std::vector<Scalar*>& values, int buffer, bool jacobians) {
+  // Cost at `values`, storing the residuals (and Jacobians) in the workspace.
+  Scalar evaluate(const std::vector<Scalar*>& values, bool jacobians) {
     Scalar total(0);
     for (int g = 0; g < problem_->num_groups(); ++g) {
-      auto& group = problem_->group(g);
+      const auto& group = problem_->group(g);
+      Scalar* storage = group_storage(g);
       total += parallel_sum<Scalar>(
           pool_.get(), options_.num_threads, group.size(), kChunk,
-          [&](int begin, int end) { return group.evaluate(begin, end, values.data(), layout_, buffer, jacobians); },
+          [&](int begin, int end) { return group.evaluate(begin, end, values.data(), layout_, jacobians, storage); },
           partials_);
     }
     return total;
@@ -574,7 +590,7 @@ class Solver {
     }
   }
 
-  // H_pp, g (pose rows) and V, g_p, W (points) from the active buffer; parallel, each output owned once.
+  // H_pp, g (pose rows) and V, g_p, W (points) from the groups' stored Jacobians; parallel, each output owned once.
   void accumulate() {
     const int n = layout_.reduced_size;
     // Residuals in storage order (their Jacobians are read as one stream), rows of H cut into one range per
@@ -589,7 +605,7 @@ class Solver {
           g_pose_.segment(off, size).setZero();
         });
         for (int g = 0; g < problem_->num_groups(); ++g) {
-          problem_->group(g).add_pose_rows(lo, hi, layout_, active_, H_.data(), n, g_pose_.data());
+          problem_->group(g).add_pose_rows(lo, hi, layout_, group_storage(g), H_.data(), n, g_pose_.data());
         }
       }
     });
@@ -601,7 +617,7 @@ class Solver {
         std::fill(gp, gp + 3, Scalar(0));
         std::fill(W_.begin() + w_begin_[p], W_.begin() + w_begin_[p + 1], Scalar(0));
         for (const ResidualRef& ref : point_residuals_[p]) {
-          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, active_, V, gp, W_.data());
+          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, group_storage(ref.group), V, gp, W_.data());
         }
       }
     });
@@ -1044,8 +1060,9 @@ class Solver {
       if (!in_system(b)) continue;
       std::copy(trial_values_[b], trial_values_[b] + block.ambient, block.values);
     }
-    active_ = 1 - active_;
   }
+
+  Scalar* group_storage(int g) { return storage_.data() + storage_begin_[std::size_t(g)]; }
 
   Problem<Scalar>* problem_ = nullptr;
   SolverOptions options_;
@@ -1071,10 +1088,11 @@ class Solver {
   std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_, Y_;
   std::vector<Scalar*> current_values_, trial_values_;
   std::vector<Scalar> trial_storage_;
+  std::vector<Scalar> storage_;  // every group's [r | J_0 | J_1 ...] per residual, group g from storage_begin_[g]
+  std::vector<std::size_t> storage_begin_;
   std::vector<Scalar> partials_;
   VectorX Hdx_;
   std::vector<std::array<Scalar, 2>> model_points_;  // per chunk of points: linear and quadratic model terms
-  int active_ = 0;
   std::unique_ptr<ReducedSystemSolver<Scalar>> linear_solver_;
   std::unique_ptr<ThreadPool> pool_;
 };

@@ -817,8 +817,7 @@ class Estimator {
     // for by ~1e6. Starting near Gauss-Newton (the window starts close to its optimum) avoids that.
     sopt.initial_trust_region_radius = options_.initial_trust_region_radius;
     sopt.function_tolerance = 1e-9;
-    solver::Solver<double> solver;
-    const solver::SolverSummary summary = solver.solve(problem, sopt);
+    const solver::SolverSummary summary = window_solver_.solve(problem, sopt);
     ++stats_.solves;
     if (!summary.converged() && summary.termination != solver::Termination::kMaxIterations) ++stats_.failed_solves;
     stats_.last_cost = summary.final_cost;
@@ -832,7 +831,7 @@ class Estimator {
           const int id = objects.block_id(kf->pose.data());
           if (id >= 0) objects.set_constant(id);
         }
-        solver.solve(objects, sopt);
+        window_solver_.solve(objects, sopt);
       }
       tracker_->update();
       take_object_points();
@@ -987,6 +986,8 @@ class Estimator {
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
   std::optional<ObjectTracker> tracker_;
+  // Kept across the window's solves: its workspace and thread pool are reused instead of reallocated.
+  solver::Solver<double> window_solver_;
   // The GNSS gate's reference: the time of the last taken fix and e^2, its keyframe's squared disagreement
   // with it after the solve (per axis).
   struct GateState {
