@@ -51,12 +51,18 @@ class BodyPointObservation {
     Eigen::Map<Vector2> r(residual);
     r = (pixel - observed_) * inv_sigma_;
     if (!want) return true;
-    const Eigen::Matrix<Scalar, 2, 3> J_r_PB = inv_sigma_ * J_pixel_PC * R_CB_;
+    // d pixel / d P_C of the pinhole (pinhole.hpp) is [fx/z, 0, -fx x/z; 0, fy/z, -fy y/z]: its zeros spare a
+    // third of the product with R_CB.
+    Eigen::Matrix<Scalar, 2, 3> J_r_PB;
+    J_r_PB.row(0) = (inv_sigma_ * J_pixel_PC(0, 0)) * R_CB_.row(0) + (inv_sigma_ * J_pixel_PC(0, 2)) * R_CB_.row(2);
+    J_r_PB.row(1) = (inv_sigma_ * J_pixel_PC(1, 1)) * R_CB_.row(1) + (inv_sigma_ * J_pixel_PC(1, 2)) * R_CB_.row(2);
     const Eigen::Matrix<Scalar, 2, 3> J_PN = J_r_PB * R_BN;
     if (J_pose) {
       Eigen::Map<Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor>> J(J_pose);
       J.template leftCols<3>() = -J_PN;
-      J.template rightCols<3>() = J_r_PB * SO3<Scalar>::hat(P_B);
+      // u [P]x = (u x P)^T for a row u.
+      J.template block<1, 3>(0, 3) = J_r_PB.row(0).cross(P_B.transpose());
+      J.template block<1, 3>(1, 3) = J_r_PB.row(1).cross(P_B.transpose());
     }
     if (J_r_PN) *J_r_PN = J_PN;
     return true;
