@@ -45,12 +45,13 @@ class BodyPointObservation {
     const Vector3 P_B = R_BN * (P_N - p_NB);
     const Vector3 P_C = R_CB_ * (P_B - t_BC_);
     if (!(P_C.z() > min_depth_)) return false;
-    const bool want = J_pose || J_r_PN;
-    Eigen::Matrix<Scalar, 2, 3> J_pixel_PC;
-    const Vector2 pixel = K_.project(P_C, want ? &J_pixel_PC : nullptr);
     Eigen::Map<Vector2> r(residual);
-    r = (pixel - observed_) * inv_sigma_;
-    if (!want) return true;
+    if (!J_pose && !J_r_PN) {
+      r = (K_.project(P_C) - observed_) * inv_sigma_;
+      return true;
+    }
+    Eigen::Matrix<Scalar, 2, 3> J_pixel_PC;
+    r = (K_.project(P_C, &J_pixel_PC) - observed_) * inv_sigma_;
     // d pixel / d P_C of the pinhole (pinhole.hpp) is [fx/z, 0, -fx x/z; 0, fy/z, -fy y/z]: its zeros spare a
     // third of the product with R_CB.
     Eigen::Matrix<Scalar, 2, 3> J_r_PB;
