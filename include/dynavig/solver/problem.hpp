@@ -258,6 +258,12 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     // wrong way through memory.
     Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> H_map(H, ld, ld);
     auto block = H_map.template block<Tk, Tm>(row, col);
+    // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part of
+    // a diagonal block included (never read), in fewer instructions than column by column.
+    if constexpr (M <= 3) {
+      block.noalias() += JkT.lazyProduct(Jm);
+      return;
+    }
     if constexpr (Tk == Tm) {
       if (col == row) {
         add_columns<Tk, Tm, true>(block, JkT, Jm);
