@@ -4,14 +4,19 @@
 // and every failure path.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <random>
+#include <type_traits>
 #include <vector>
 
+#include "dynavig/solver/autodiff.hpp"
 #include "dynavig/solver/solver.hpp"
 #include "solver/ba_fixture.hpp"
+#include "support/window_fixture.hpp"
 
 using namespace dynavig;
 using namespace dynavig::test;
@@ -71,6 +76,77 @@ VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver
   return H.ldlt().solve(-J.transpose() * r);
 }
 
+// Points seen through blocks of tangent sizes without fixed Schur kernels (2, 5) beside a fixed one (4):
+// r = P + 0.1 sin(P) + B x - z for each (point, block) pair, B fixed per pair; a prior on every block.
+template <int N>
+struct OffsetObservation {
+  Eigen::Matrix<double, 3, N> B;
+  Eigen::Vector3d z;
+  template <typename T>
+  bool operator()(const T* const* blocks, T* r) const {
+    using std::sin;
+    for (int i = 0; i < 3; ++i) {
+      r[i] = blocks[0][i] + 0.1 * sin(blocks[0][(i + 1) % 3]) - z(i);
+      for (int j = 0; j < N; ++j) r[i] += B(i, j) * blocks[1][j];
+    }
+    return true;
+  }
+};
+template <int N>
+struct BlockPrior {
+  template <typename T>
+  bool operator()(const T* const* blocks, T* r) const {
+    for (int j = 0; j < N; ++j) r[j] = blocks[0][j];
+    return true;
+  }
+};
+struct OddSizedScene {
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::Vector2d> twos;
+  std::vector<Eigen::Vector4d> fours;
+  std::vector<Eigen::Matrix<double, 5, 1>> fives;
+};
+template <int N, typename Vec>
+void observe(solver::Problem<double>& problem, int point, Vec& x, std::mt19937& rng) {
+  std::normal_distribution<double> n01;
+  const int b = problem.add_parameter_block<solver::Euclidean<N>>(x.data());
+  OffsetObservation<N> f;
+  for (int i = 0; i < 3; ++i) {
+    f.z(i) = n01(rng);
+    for (int j = 0; j < N; ++j) f.B(i, j) = n01(rng);
+  }
+  problem.add_residual(solver::AutoDiffResidual<double, OffsetObservation<N>, 3, solver::Euclidean<3>, solver::Euclidean<N>>(f),
+                       {point, b});
+}
+void build_odd_sized_problem(OddSizedScene& scene, solver::Problem<double>& problem) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n01;
+  scene.points.resize(30);
+  scene.twos.assign(3, Eigen::Vector2d::Zero());
+  scene.fours.assign(3, Eigen::Vector4d::Zero());
+  scene.fives.assign(3, Eigen::Matrix<double, 5, 1>::Zero());
+  for (auto& p : scene.points) {
+    p = Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    const int id = problem.add_parameter_block<solver::Euclidean<3>>(p.data());
+    REQUIRE(problem.set_eliminated(id));
+    const int k = int(&p - scene.points.data());
+    observe<2>(problem, id, scene.twos[std::size_t(k % 3)], rng);
+    observe<4>(problem, id, scene.fours[std::size_t((k + 1) % 3)], rng);
+    observe<5>(problem, id, scene.fives[std::size_t(k % 3)], rng);
+    observe<2>(problem, id, scene.twos[std::size_t((k + 2) % 3)], rng);
+  }
+  auto prior = [&](auto& blocks, auto size) {
+    constexpr int N = decltype(size)::value;
+    for (auto& x : blocks) {
+      problem.add_residual(solver::AutoDiffResidual<double, BlockPrior<N>, N, solver::Euclidean<N>>(BlockPrior<N>{}),
+                           {problem.add_parameter_block<solver::Euclidean<N>>(x.data())});
+    }
+  };
+  prior(scene.twos, std::integral_constant<int, 2>());
+  prior(scene.fours, std::integral_constant<int, 4>());
+  prior(scene.fives, std::integral_constant<int, 5>());
+}
+
 }  // namespace
 
 TEST_CASE("bundle adjustment converges to the optimum the noise allows") {
@@ -118,6 +194,44 @@ TEST_CASE("the Schur-complement step equals the step of the full normal equation
     schur << dx_pose, dx_points;
     const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
     CAPTURE(lambda);
+    CHECK((schur - full).norm() <= 1e-9 * full.norm());
+  }
+  // Blocks of different sizes coupled to the points (6-dim camera poses, 4-dim object poses, 1-dim object
+  // scales), 9-dim speed-bias blocks beside them: the Schur kernels chosen per block pair at run time. Damped
+  // only: the window's object scale is fixed by its prior alone, which leaves the undamped system ill-conditioned.
+  test::WindowSpec spec;
+  spec.points_per_frame = 40;
+  spec.points_per_object = 12;
+  const test::WindowProblem window(spec);
+  test::WindowProblem::State window_state = window.initial();
+  solver::Problem<double> window_problem;
+  test::SolverSink sink{window_problem};
+  window.emit(window_state, sink);
+  for (double lambda : {1e-4, 1e-2}) {
+    solver::Solver<double> s;
+    VectorX dx_pose, dx_points;
+    REQUIRE(s.step(window_problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
+    VectorX schur(dx_pose.size() + dx_points.size());
+    schur << dx_pose, dx_points;
+    const VectorX full = full_normal_equation_step(window_problem, s, lambda, solver::SolverOptions());
+    CAPTURE(lambda);
+    CHECK((schur - full).norm() <= 1e-9 * full.norm());
+  }
+}
+
+TEST_CASE("the Schur step equals the full normal equations' for blocks without fixed-size kernels") {
+  OddSizedScene scene;
+  solver::Problem<double> problem;
+  build_odd_sized_problem(scene, problem);
+  for (double lambda : {0.0, 1e-2}) {
+    solver::Solver<double> s;
+    VectorX dx_pose, dx_points;
+    REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
+    VectorX schur(dx_pose.size() + dx_points.size());
+    schur << dx_pose, dx_points;
+    const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
+    CAPTURE(lambda);
+    CHECK(schur.size() == 2 * 3 + 4 * 3 + 5 * 3 + 3 * 30);
     CHECK((schur - full).norm() <= 1e-9 * full.norm());
   }
 }
@@ -197,9 +311,31 @@ TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one
     solver::Solver<double>().solve(problem, options);
     results.push_back(state);
   }
-  solver::detail::simd_dispatch_allowed() = true;
   CHECK(std::memcmp(results[1].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
   CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
+  // Blocks of 1, 4 and 6 coupled to the points (a window with objects): the kernels chosen per block pair.
+  const test::WindowProblem window(test::WindowSpec{});
+  std::vector<test::WindowProblem::State> window_results;
+  for (bool simd : {true, false}) {
+    solver::detail::simd_dispatch_allowed() = simd;
+    test::WindowProblem::State state = window.initial();
+    solver::Problem<double> problem;
+    test::SolverSink sink{problem};
+    window.emit(state, sink);
+    solver::SolverOptions options;
+    options.max_iterations = 5;
+    solver::Solver<double>().solve(problem, options);
+    window_results.push_back(state);
+  }
+  solver::detail::simd_dispatch_allowed() = true;
+  auto same = [](const auto& a, const auto& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+  };
+  CHECK(same(window_results[0].poses, window_results[1].poses));
+  CHECK(same(window_results[0].object_poses, window_results[1].object_poses));
+  CHECK(same(window_results[0].scales, window_results[1].scales));
+  CHECK(same(window_results[0].object_points, window_results[1].object_points));
+  CHECK(same(window_results[0].points, window_results[1].points));
 }
 
 TEST_CASE("a solver kept across problems gives the solutions of a new one") {

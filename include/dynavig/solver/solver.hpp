@@ -424,8 +424,10 @@ class Solver {
     for (const PointEntry& entry : point_entries_) {
       uniform_tangent_ = uniform_tangent_ < 0 || uniform_tangent_ == entry.tangent ? entry.tangent : 0;
     }
-    // Blocks coupled to points, in offset order; with a uniform tangent T the Schur pass accumulates their
-    // blocks of S in packed_, the lower block triangle with each T x T block contiguous.
+    // Blocks coupled to points, in offset order. The Schur pass accumulates their blocks of S in packed_, the
+    // lower block triangle by row blocks: row block a is the t_a x (t_0 + ... + t_a) matrix of its blocks
+    // S_ac (c <= a), column-major, so each block is contiguous and the pass's working set is the coupled
+    // part of S only.
     coupled_offsets_.clear();
     for (const PointEntry& entry : point_entries_) coupled_offsets_.push_back(entry.offset);
     std::sort(coupled_offsets_.begin(), coupled_offsets_.end());
@@ -434,9 +436,15 @@ class Solver {
       entry.rank = int(std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), entry.offset) - coupled_offsets_.begin());
     }
     const std::size_t num_coupled = coupled_offsets_.size();
-    const bool fixed_kernels = uniform_tangent_ == 6 || uniform_tangent_ == 9;  // eliminate_points' dispatch
-    packed_.assign(fixed_kernels ? num_coupled * (num_coupled + 1) / 2 * std::size_t(uniform_tangent_ * uniform_tangent_) : 0,
-                   Scalar(0));
+    coupled_sizes_.assign(num_coupled, 0);
+    for (const PointEntry& entry : point_entries_) coupled_sizes_[std::size_t(entry.rank)] = entry.tangent;
+    coupled_prefix_.assign(num_coupled + 1, 0);
+    packed_row_begin_.assign(num_coupled + 1, 0);
+    for (std::size_t r = 0; r < num_coupled; ++r) {
+      coupled_prefix_[r + 1] = coupled_prefix_[r] + coupled_sizes_[r];
+      packed_row_begin_[r + 1] = packed_row_begin_[r] + std::size_t(coupled_sizes_[r]) * std::size_t(coupled_prefix_[r + 1]);
+    }
+    packed_.assign(packed_row_begin_[num_coupled], Scalar(0));
     row_work_.assign(pose_blocks_.size(), 0.0);
     for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
       row_work_[r] = 1.0 + double(pose_residuals_[pose_blocks_[r]].size());
@@ -458,7 +466,6 @@ class Solver {
     g_points_.assign(std::size_t(points) * 3, Scalar(0));
     dx_points_.assign(std::size_t(points) * 3, Scalar(0));
     W_.assign(std::size_t(w_total), Scalar(0));
-    Y_.assign(fixed_kernels ? 0 : std::size_t(w_total), Scalar(0));  // the fixed kernels form Y on the fly
 
     // Values: the caller's memory, and a trial copy.
     current_values_.resize(nb);
@@ -635,15 +642,50 @@ class Solver {
   }
   int n_pose() const { return layout_.reduced_size; }
 
-  // Points out: (V + lambda D)^-1 and Y = W (V + lambda D)^-1; then S and rhs by rows of pose blocks.
-  // The kernels run on fixed-size blocks when every block coupled to a point has the same tangent size (6: SE(3)
-  // poses, 9: BAL cameras), on dynamic-size blocks otherwise; the arithmetic is the same.
+  // Points out: (V + lambda D)^-1, then S and rhs by rows of pose blocks, with Y = W (V + lambda D)^-1 formed
+  // in the pass. The kernels run on fixed-size blocks for the tangent sizes of the project's blocks (1, 4, 6,
+  // 9), on runtime-size loops with the same arithmetic otherwise.
   bool eliminate_points(Scalar lambda) {
-    switch (uniform_tangent_) {
-      case 6: return eliminate_points_sized<6>(lambda);
-      case 9: return eliminate_points_sized<9>(lambda);
-      default: return eliminate_points_sized<Eigen::Dynamic>(lambda);
+    const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
+    point_ok_.assign(std::size_t(num_chunks), 1);
+    parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
+      for (int p = begin; p < end; ++p) {
+        Matrix3 V = Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p));
+        for (int i = 0; i < 3; ++i) V(i, i) += lambda * clamp_diagonal(V(i, i));
+        Eigen::Map<Matrix3> Vinv(Vinv_.data() + 9 * std::size_t(p));
+        if (!inverse_spd3(V, Vinv)) {
+          point_ok_[std::size_t(begin / kChunk)] = 0;
+          Vinv.setZero();
+        }
+      }
+    });
+    for (char c : point_ok_) {
+      if (!c) return false;
     }
+
+    // S and rhs in point order: each point's W blocks are contiguous, so the pass reads them as one stream.
+    // The rows of S are cut into one range per thread (of about equal work); a range owns its rows, and
+    // every block S_ac still sums its points in increasing point order, whatever the cut: the result does
+    // not depend on the thread count. The coupled blocks of a range's rows move into packed_ for the pass.
+    const int ld = int(S_.rows());
+    const int parts = num_parts();
+    const std::vector<int> bounds = row_ranges(parts);
+    parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
+      for (int part = begin; part < end; ++part) {
+        const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
+        // S = H + lambda D on the lower triangle of rows [lo, hi), one contiguous segment per column.
+        for (int j = 0; j < hi; ++j) {
+          const int first = std::max(lo, j);
+          std::copy(H_.data() + first + std::size_t(j) * ld, H_.data() + hi + std::size_t(j) * ld, S_.data() + first + std::size_t(j) * ld);
+        }
+        for (int i = lo; i < hi; ++i) S_(i, i) += lambda * diag_pose_(i);
+        rhs_.segment(lo, hi - lo) = -g_pose_.segment(lo, hi - lo);
+        copy_packed(lo, hi, ld, true);
+        schur_points(lo, hi);
+        copy_packed(lo, hi, ld, false);
+      }
+    });
+    return true;
   }
   // Vinv = V^-1 from V = L L^T (lower triangle of V), V^-1 = M^T M with M = L^-1, written out: Eigen's 3 x 3
   // LLT solve went through its general triangular solver (~800 instructions a point). False unless V is
@@ -700,141 +742,135 @@ class Solver {
     }
   }
 
-  // T: the pose blocks' tangent size, or Eigen::Dynamic (sizes read per block).
-  template <int T>
-  bool eliminate_points_sized(Scalar lambda) {
-    using BlockW = Eigen::Matrix<Scalar, T, 3>;
-    const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
-    point_ok_.assign(std::size_t(num_chunks), 1);
-    parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
-      for (int p = begin; p < end; ++p) {
-        Matrix3 V = Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p));
-        for (int i = 0; i < 3; ++i) V(i, i) += lambda * clamp_diagonal(V(i, i));
-        Eigen::Map<Matrix3> Vinv(Vinv_.data() + 9 * std::size_t(p));
-        if (!inverse_spd3(V, Vinv)) {
-          point_ok_[std::size_t(begin / kChunk)] = 0;
-          Vinv.setZero();
-          continue;
-        }
-        if constexpr (T != Eigen::Dynamic) continue;  // fixed T: the Schur pass forms Y itself
-        const Matrix3 Vinv_local = Vinv;
-        for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
-          const PointEntry& entry = point_entries_[std::size_t(e)];
-          Eigen::Map<const BlockW> W(W_.data() + entry.slot, entry.tangent, 3);
-          Eigen::Map<BlockW> Y(Y_.data() + entry.slot, entry.tangent, 3);
-          Y.noalias() = W * Vinv_local;
-        }
-      }
-    });
-    for (char c : point_ok_) {
-      if (!c) return false;
+  // The Schur pass over every point for the rows [lo, hi) of S, into packed_. A uniform tangent (6: SE(3)
+  // poses, 9: BAL cameras) fixes every block size at compile time; otherwise each block's row size picks a
+  // kernel, and its column size a kernel for each pair. In double, on x86 CPUs with AVX2 (checked at run
+  // time; the binary stays portable), each row kernel is compiled for AVX2 with a 4-wide block kernel: the
+  // same operations in the same order, no FMA, so the result is bit-identical to the SSE2 path.
+  void schur_points(int lo, int hi) {
+    switch (uniform_tangent_) {
+      case 6: schur_points_sized<6>(lo, hi); return;
+      case 9: schur_points_sized<9>(lo, hi); return;
+      default: schur_points_sized<Eigen::Dynamic>(lo, hi); return;
     }
-
-    // S and rhs in point order: each point's W and Y blocks are contiguous, so the pass reads them as
-    // one stream. The rows of S are cut into one range per thread (of about equal work); a range owns its
-    // rows, and every block S_ac still sums its points in increasing point order, whatever the cut: the
-    // result does not depend on the thread count.
-    const int ld = int(S_.rows());
-    const int parts = num_parts();
-    const std::vector<int> bounds = row_ranges(parts);
-    parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
-      for (int part = begin; part < end; ++part) {
-        const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
-        for_each_pose_block_in(lo, hi, [&](int off, int t) {
-          S_.block(off, 0, t, off + t) = H_.block(off, 0, t, off + t);
-          for (int i = 0; i < t; ++i) S_(off + i, off + i) += lambda * diag_pose_(off + i);
-          rhs_.segment(off, t) = -g_pose_.segment(off, t);
-        });
-        // Fixed T: the coupled blocks of these rows move into packed_ (contiguous T x T blocks) for the pass.
-        if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, true);
-        if constexpr (T != Eigen::Dynamic) {
-          schur_points_fixed<T>(lo, hi);
-        } else {
-          for (int p = 0; p < num_points_; ++p) {
-            const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
-            const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
-            const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
-            for (int a = 0; a < count; ++a) {
-              const PointEntry& ea = entries[a];
-              if (ea.offset < lo) continue;
-              if (ea.offset >= hi) break;
-              const int t = ea.tangent;
-              Eigen::Map<const BlockW> Ya(Y_.data() + ea.slot, t, 3);
-              Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset, t).noalias() += Ya * gp;
-              for (int c = 0; c <= a; ++c) {
-                const PointEntry& ec = entries[c];
-                schur_update(t, ec.tangent, S_.data() + ea.offset + std::size_t(ec.offset) * ld, ld, Ya.data(), W_.data() + ec.slot);
-              }
-            }
-          }
-        }
-        if constexpr (T != Eigen::Dynamic) copy_packed<T>(lo, hi, ld, false);
-      }
-    });
-    return true;
-  }
-
-  // The Schur pass over every point for the rows [lo, hi) of S, uniform tangent T, into packed_. In double,
-  // on x86 CPUs with AVX2 (checked at run time; the binary stays portable), the same pass runs compiled for
-  // AVX2 with a 4-wide block kernel: the same operations in the same order, no FMA, so the result is
-  // bit-identical to the SSE2 path.
-  template <int T>
-  void schur_points_fixed(int lo, int hi) {
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-    if constexpr (std::is_same_v<Scalar, double>) {
-      if (simd_dispatch_enabled()) {
-        schur_points_avx2<T>(lo, hi);
-        return;
-      }
-    }
-#endif
-    schur_points_body<T, false>(lo, hi);
   }
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
   static bool simd_dispatch_enabled() {
     static const bool has = __builtin_cpu_supports("avx2");
     return has && detail::simd_dispatch_allowed().load(std::memory_order_relaxed);
   }
-  template <int T>
-  __attribute__((target("avx2"))) void schur_points_avx2(int lo, int hi) {
-    schur_points_body<T, true>(lo, hi);
-  }
 #endif
-
-  // kWide: the AVX2 block kernel (double only) instead of the Eigen column kernel; both compute
-  // (y0 w0 + y1 w1) + y2 w2 per entry and subtract it.
-  template <int T, bool kWide>
-  EIGEN_ALWAYS_INLINE void schur_points_body(int lo, int hi) {
-    using BlockW = Eigen::Matrix<Scalar, T, 3>;
+  template <int T>
+  void schur_points_sized(int lo, int hi) {
+    bool wide = false;
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (std::is_same_v<Scalar, double>) wide = simd_dispatch_enabled();
+#endif
     for (int p = 0; p < num_points_; ++p) {
       const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
       const int count = point_entry_begin_[p + 1] - point_entry_begin_[p];
-      const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
       for (int a = 0; a < count; ++a) {
-        const PointEntry& ea = entries[a];
-        if (ea.offset < lo) continue;
-        if (ea.offset >= hi) break;
-        // Y_a = W_a (V + lambda D)^-1, formed here (saving a pass over memory).
-        BlockW Ya;
-        Ya.noalias() = Eigen::Map<const BlockW>(W_.data() + ea.slot) * Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
-        Eigen::Map<Eigen::Matrix<Scalar, T, 1>>(rhs_.data() + ea.offset).noalias() += Ya * gp;
-        for (int c = 0; c <= a; ++c) {
-          const PointEntry& ec = entries[c];
-          Scalar* block = packed_.data() + packed_index(ea.rank, ec.rank) * std::size_t(T * T);
-          const Scalar* Wc = W_.data() + ec.slot;
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-          if constexpr (kWide) {
-            if (c < a) schur_block_update_avx2<T, false>(block, Ya.data(), Wc);
-            else schur_block_update_avx2<T, true>(block, Ya.data(), Wc);
-          } else
-#endif
-          {
-            if (c < a) schur_block_update<T, false>(block, Ya.data(), Wc);
-            else schur_block_update<T, true>(block, Ya.data(), Wc);
+        const int offset = entries[a].offset;
+        if (offset < lo) continue;
+        if (offset >= hi) break;
+        if constexpr (T != Eigen::Dynamic) {
+          schur_point_row<T, T>(wide, p, entries, a);
+        } else {
+          switch (entries[a].tangent) {
+            case 1: schur_point_row<1, T>(wide, p, entries, a); break;
+            case 4: schur_point_row<4, T>(wide, p, entries, a); break;
+            case 6: schur_point_row<6, T>(wide, p, entries, a); break;
+            case 9: schur_point_row<9, T>(wide, p, entries, a); break;
+            default: schur_point_row_dynamic(p, entries, a); break;
           }
         }
       }
     }
+  }
+  // One function per row size and kernel (each its own inlining budget: in one function, GCC stopped
+  // inlining the kernels).
+  template <int R, int T>
+  EIGEN_ALWAYS_INLINE void schur_point_row(bool wide, int p, const PointEntry* entries, int a) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (std::is_same_v<Scalar, double>) {
+      if (wide) return schur_point_row_avx2<R, T>(p, entries, a);
+    }
+#endif
+    (void)wide;
+    schur_point_row_portable<R, T>(p, entries, a);
+  }
+  template <int R, int T>
+  void schur_point_row_portable(int p, const PointEntry* entries, int a) { schur_point_row_body<R, T, false>(p, entries, a); }
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  template <int R, int T>
+  __attribute__((target("avx2"))) void schur_point_row_avx2(int p, const PointEntry* entries, int a) {
+    schur_point_row_body<R, T, true>(p, entries, a);
+  }
+#endif
+
+  // Point p's contributions to row block a (R rows): rhs_a += Y_a g_p and S_ac -= Y_a W_c^T for c <= a. T:
+  // every column block's size (a uniform tangent), or Eigen::Dynamic (read per block). kWide: the AVX2 block
+  // kernel (double only) instead of the Eigen column kernel; both compute (y0 w0 + y1 w1) + y2 w2 per entry
+  // and subtract it.
+  template <int R, int T, bool kWide>
+  EIGEN_ALWAYS_INLINE void schur_point_row_body(int p, const PointEntry* entries, int a) {
+    const PointEntry& ea = entries[a];
+    // Y_a = W_a (V + lambda D)^-1 and rhs_a += Y_a g_p as plain loops (column-major; Eigen's product of the
+    // same order was left a call inside the AVX2 function, 5 % of a WindowFile solve).
+    const Scalar* Wa = W_.data() + ea.slot;
+    const Scalar* Vinv = Vinv_.data() + 9 * std::size_t(p);
+    const Scalar* gp = g_points_.data() + 3 * std::size_t(p);
+    alignas(32) Scalar Ya[3 * R];
+    for (int k = 0; k < 3; ++k) {
+      for (int i = 0; i < R; ++i) Ya[i + R * k] = (Wa[i] * Vinv[3 * k] + Wa[R + i] * Vinv[3 * k + 1]) + Wa[2 * R + i] * Vinv[3 * k + 2];
+    }
+    Scalar* rhs = rhs_.data() + ea.offset;
+    for (int i = 0; i < R; ++i) rhs[i] += (Ya[i] * gp[0] + Ya[R + i] * gp[1]) + Ya[2 * R + i] * gp[2];
+    Scalar* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
+    for (int c = 0; c < a; ++c) {
+      const PointEntry& ec = entries[c];
+      Scalar* block = row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]);
+      const Scalar* Wc = W_.data() + ec.slot;
+      if constexpr (T != Eigen::Dynamic) {
+        block_update<R, T, false, kWide>(block, Ya, Wc);
+      } else {
+        switch (ec.tangent) {
+          case 1: block_update<R, 1, false, kWide>(block, Ya, Wc); break;
+          case 4: block_update<R, 4, false, kWide>(block, Ya, Wc); break;
+          case 6: block_update<R, 6, false, kWide>(block, Ya, Wc); break;
+          case 9: block_update<R, 9, false, kWide>(block, Ya, Wc); break;
+          default: schur_block_update(R, ec.tangent, false, block, Ya, Wc); break;
+        }
+      }
+    }
+    block_update<R, R, true, kWide>(row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ea.rank)]), Ya, Wa);
+  }
+
+  // The same for a row block of a size without a fixed kernel.
+  void schur_point_row_dynamic(int p, const PointEntry* entries, int a) {
+    const PointEntry& ea = entries[a];
+    const int r = ea.tangent;
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 3> Ya =
+        Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>>(W_.data() + ea.slot, r, 3) *
+        Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
+    VectorX::Map(rhs_.data() + ea.offset, r).noalias() += Ya * Eigen::Map<const Vector3>(g_points_.data() + 3 * std::size_t(p));
+    Scalar* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
+    for (int c = 0; c <= a; ++c) {
+      const PointEntry& ec = entries[c];
+      schur_block_update(r, ec.tangent, c == a, row + std::size_t(r) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]),
+                         Ya.data(), W_.data() + ec.slot);
+    }
+  }
+
+  template <int R, int C, bool kLower, bool kWide>
+  EIGEN_ALWAYS_INLINE static void block_update(Scalar* block, const Scalar* Y, const Scalar* W) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (kWide) {
+      schur_block_update_avx2<R, C, kLower>(block, Y, W);
+      return;
+    }
+#endif
+    schur_block_update<R, C, kLower>(block, Y, W);
   }
 
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
@@ -843,96 +879,68 @@ class Solver {
   // (diagonal blocks) skips the chunks and rows wholly above row j; a chunk that straddles it also
   // updates entries of the upper part, which is never read (see schur_block_update).
   using Packet4 = double __attribute__((vector_size(32)));
-  template <int T, bool kLower, int J = 0>
+  template <int R, int C, bool kLower, int J = 0>
   __attribute__((target("avx2"))) static inline void schur_block_update_avx2(double* block, const double* Y, const double* W) {
-    if constexpr (J < T) {
-      const double w0 = W[J], w1 = W[T + J], w2 = W[2 * T + J];
-      double* column = block + J * T;
-      constexpr int kChunks = T / 4;
+    if constexpr (J < C) {
+      const double w0 = W[J], w1 = W[C + J], w2 = W[2 * C + J];
+      double* column = block + J * R;
+      constexpr int kChunks = R / 4;
       for (int c = 0; c < kChunks; ++c) {
         if (kLower && 4 * c + 4 <= J) continue;
         Packet4 y0, y1, y2, s;
         __builtin_memcpy(&y0, Y + 4 * c, sizeof(Packet4));
-        __builtin_memcpy(&y1, Y + T + 4 * c, sizeof(Packet4));
-        __builtin_memcpy(&y2, Y + 2 * T + 4 * c, sizeof(Packet4));
+        __builtin_memcpy(&y1, Y + R + 4 * c, sizeof(Packet4));
+        __builtin_memcpy(&y2, Y + 2 * R + 4 * c, sizeof(Packet4));
         __builtin_memcpy(&s, column + 4 * c, sizeof(Packet4));
         s -= (y0 * w0 + y1 * w1) + y2 * w2;
         __builtin_memcpy(column + 4 * c, &s, sizeof(Packet4));
       }
       constexpr int kPair = 4 * kChunks;  // rows kPair, kPair + 1 as one 2-wide vector when both exist
-      if constexpr (T - kPair >= 2) {
+      if constexpr (R - kPair >= 2) {
         if (!kLower || kPair + 2 > J) {
           using Packet2 = double __attribute__((vector_size(16)));
           Packet2 y0, y1, y2, s;
           __builtin_memcpy(&y0, Y + kPair, sizeof(Packet2));
-          __builtin_memcpy(&y1, Y + T + kPair, sizeof(Packet2));
-          __builtin_memcpy(&y2, Y + 2 * T + kPair, sizeof(Packet2));
+          __builtin_memcpy(&y1, Y + R + kPair, sizeof(Packet2));
+          __builtin_memcpy(&y2, Y + 2 * R + kPair, sizeof(Packet2));
           __builtin_memcpy(&s, column + kPair, sizeof(Packet2));
           s -= (y0 * w0 + y1 * w1) + y2 * w2;
           __builtin_memcpy(column + kPair, &s, sizeof(Packet2));
         }
       }
-      for (int i = T - kPair >= 2 ? kPair + 2 : kPair; i < T; ++i) {
+      for (int i = R - kPair >= 2 ? kPair + 2 : kPair; i < R; ++i) {
         if (kLower && i < J) continue;
-        column[i] -= (Y[i] * w0 + Y[T + i] * w1) + Y[2 * T + i] * w2;
+        column[i] -= (Y[i] * w0 + Y[R + i] * w1) + Y[2 * R + i] * w2;
       }
-      schur_block_update_avx2<T, kLower, J + 1>(block, Y, W);
+      schur_block_update_avx2<R, C, kLower, J + 1>(block, Y, W);
     }
   }
 #endif
 
-  // S block (rows x cols at S, leading dimension ld) -= Y W^T for column-major Y (rows x 3) and W (cols x 3):
-  // fixed-size kernels for the tangent sizes of the project's blocks (4 object pose or velocity, 6 pose,
-  // 9 speed-bias or BAL camera; 1, a scale, as columns), a dynamic one otherwise. The kernel depends on the
-  // block sizes only, never on the thread count.
-  static void schur_update(int rows, int cols, Scalar* S, int ld, const Scalar* Y, const Scalar* W) {
-    // No fixed kernel for one row: Eigen's fixed 1 x n matrices are row-major, S is column-major.
-    switch (rows) {
-      case 4: schur_update_rows<4>(cols, S, ld, Y, W); return;
-      case 6: schur_update_rows<6>(cols, S, ld, Y, W); return;
-      case 9: schur_update_rows<9>(cols, S, ld, Y, W); return;
-      default: schur_update_sized<Eigen::Dynamic, Eigen::Dynamic>(rows, cols, S, ld, Y, W); return;
-    }
-  }
-  template <int R>
-  static void schur_update_rows(int cols, Scalar* S, int ld, const Scalar* Y, const Scalar* W) {
-    switch (cols) {
-      case 1: schur_update_sized<R, 1>(R, 1, S, ld, Y, W); return;
-      case 4: schur_update_sized<R, 4>(R, 4, S, ld, Y, W); return;
-      case 6: schur_update_sized<R, 6>(R, 6, S, ld, Y, W); return;
-      case 9: schur_update_sized<R, 9>(R, 9, S, ld, Y, W); return;
-      default: schur_update_sized<Eigen::Dynamic, Eigen::Dynamic>(R, cols, S, ld, Y, W); return;
-    }
-  }
-  template <int R, int C>
-  static void schur_update_sized(int rows, int cols, Scalar* S, int ld, const Scalar* Y, const Scalar* W) {
-    Eigen::Map<const Eigen::Matrix<Scalar, R, 3>> Ya(Y, rows, 3);
-    Eigen::Map<const Eigen::Matrix<Scalar, C, 3>> Wc(W, cols, 3);
-    Eigen::Map<Eigen::Matrix<Scalar, R, C>, 0, Eigen::OuterStride<>> block(S, rows, cols, Eigen::OuterStride<>(ld));
-    if constexpr (R == Eigen::Dynamic || C == Eigen::Dynamic) {
-      // Column by column (contiguous axpys on the columns of Ya), not through Eigen's GEMM kernel.
-      for (int j = 0; j < cols; ++j) block.col(j).noalias() -= Ya * Wc.row(j).transpose();
-    } else {
-      block.noalias() -= Ya.lazyProduct(Wc.transpose());
-    }
-  }
-
-  // block -= Y W^T for a contiguous column-major T x T block and column-major Y, W (T x 3), column by column
-  // with W's three coefficients of the column held in locals: as one Eigen lazyProduct every store into the
-  // block may alias W, so each row packet reloaded and re-broadcast them (14 instructions per packet on SSE2
-  // in the disassembly; a plain product goes to Eigen's GEMM, whose packing costs more than the product).
-  // Lower: rows j..T-1 of column j only, for diagonal blocks (S is read through its lower triangle; the upper
-  // part of its diagonal blocks is left stale).
-  template <int T, bool kLower, int J = 0>
+  // block -= Y W^T for a contiguous column-major R x C block and column-major Y (R x 3), W (C x 3), column by
+  // column with W's three coefficients of the column held in locals: as one Eigen lazyProduct every store
+  // into the block may alias W, so each row packet reloaded and re-broadcast them (14 instructions per packet
+  // on SSE2 in the disassembly; a plain product goes to Eigen's GEMM, whose packing costs more than the
+  // product). Lower: rows j..R-1 of column j only, for diagonal blocks (S is read through its lower
+  // triangle; the upper part of its diagonal blocks is left stale).
+  template <int R, int C, bool kLower, int J = 0>
   static void schur_block_update(Scalar* block, const Scalar* Y, const Scalar* W) {
-    if constexpr (J < T) {
+    if constexpr (J < C) {
       constexpr int first = kLower ? J : 0;
-      using Column = Eigen::Matrix<Scalar, T - first, 1>;
-      const Scalar w0 = W[J], w1 = W[T + J], w2 = W[2 * T + J];
-      Eigen::Map<Column>(block + J * T + first) -= Eigen::Map<const Column>(Y + first) * w0 +
-                                                   Eigen::Map<const Column>(Y + T + first) * w1 +
-                                                   Eigen::Map<const Column>(Y + 2 * T + first) * w2;
-      schur_block_update<T, kLower, J + 1>(block, Y, W);
+      using Column = Eigen::Matrix<Scalar, R - first, 1>;
+      const Scalar w0 = W[J], w1 = W[C + J], w2 = W[2 * C + J];
+      Eigen::Map<Column>(block + J * R + first) -= Eigen::Map<const Column>(Y + first) * w0 +
+                                                   Eigen::Map<const Column>(Y + R + first) * w1 +
+                                                   Eigen::Map<const Column>(Y + 2 * R + first) * w2;
+      schur_block_update<R, C, kLower, J + 1>(block, Y, W);
+    }
+  }
+  // The same arithmetic for sizes known at run time only.
+  static void schur_block_update(int rows, int cols, bool lower, Scalar* block, const Scalar* Y, const Scalar* W) {
+    for (int j = 0; j < cols; ++j) {
+      const Scalar w0 = W[j], w1 = W[cols + j], w2 = W[2 * cols + j];
+      Scalar* column = block + std::size_t(j) * std::size_t(rows);
+      for (int i = lower ? j : 0; i < rows; ++i) column[i] -= (Y[i] * w0 + Y[rows + i] * w1) + Y[2 * rows + i] * w2;
     }
   }
 
@@ -947,22 +955,19 @@ class Solver {
     return std::max(1, std::min({4 * options_.num_threads, int(pose_blocks_.size()), int(total / 4096.0)}));
   }
 
-  static std::size_t packed_index(int row_rank, int col_rank) {
-    return std::size_t(row_rank) * std::size_t(row_rank + 1) / 2 + std::size_t(col_rank);
-  }
   // Moves the lower blocks of the coupled rows with offsets in [lo, hi) between S_ and packed_.
-  template <int T>
   void copy_packed(int lo, int hi, int ld, bool into_packed) {
-    using BlockS = Eigen::Matrix<Scalar, T, T>;
-    for (int ra = 0; ra < int(coupled_offsets_.size()); ++ra) {
-      const int oa = coupled_offsets_[std::size_t(ra)];
+    for (std::size_t ra = 0; ra < coupled_offsets_.size(); ++ra) {
+      const int oa = coupled_offsets_[ra];
       if (oa < lo || oa >= hi) continue;
-      for (int rc = 0; rc <= ra; ++rc) {
-        Eigen::Map<BlockS> packed(packed_.data() + packed_index(ra, rc) * std::size_t(T * T));
-        Eigen::Map<BlockS, 0, Eigen::OuterStride<>> block(S_.data() + oa + std::size_t(coupled_offsets_[std::size_t(rc)]) * ld,
-                                                          Eigen::OuterStride<>(ld));
-        if (into_packed) packed = block;
-        else block = packed;
+      const int ta = coupled_sizes_[ra];
+      Scalar* packed = packed_.data() + packed_row_begin_[ra];
+      for (std::size_t rc = 0; rc <= ra; ++rc) {
+        for (int j = 0; j < coupled_sizes_[rc]; ++j, packed += ta) {
+          Scalar* column = S_.data() + oa + std::size_t(coupled_offsets_[rc] + j) * std::size_t(ld);
+          if (into_packed) std::copy(column, column + ta, packed);
+          else std::copy(packed, packed + ta, column);
+        }
       }
     }
   }
@@ -1079,13 +1084,16 @@ class Solver {
   std::vector<PointEntry> point_entries_;
   std::vector<char> point_ok_;
   std::vector<double> row_work_;
-  std::vector<int> coupled_offsets_;
-  std::vector<Scalar> packed_;  // per pose row block (reduced order): residuals + Schur pairs
+  std::vector<int> coupled_offsets_;  // blocks coupled to points, in offset order (a block's rank)
+  std::vector<int> coupled_sizes_;    // their tangent sizes
+  std::vector<int> coupled_prefix_;   // sums of the sizes before each rank: a block's column in its packed row
+  std::vector<std::size_t> packed_row_begin_;
+  std::vector<Scalar> packed_;  // the coupled lower blocks of S during the Schur pass (build_structure)
   int uniform_tangent_ = 0;
 
   MatrixX H_, S_;
   VectorX g_pose_, rhs_, dx_pose_, diag_pose_, jacobi_, rhs_scaled_;
-  std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_, Y_;
+  std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_;
   std::vector<Scalar*> current_values_, trial_values_;
   std::vector<Scalar> trial_storage_;
   std::vector<Scalar> storage_;  // every group's [r | J_0 | J_1 ...] per residual, group g from storage_begin_[g]
