@@ -120,6 +120,8 @@ BENCHMARK_CAPTURE(run_dynavig, simplicial, 10, 150, dynavig::solver::LinearSolve
     ->Name("Window10/dynavig_simplicial")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_dynavig, cholmod, 10, 150, dynavig::solver::LinearSolverType::kCholmod)
     ->Name("Window10/dynavig_cholmod")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_dynavig, supernodal, 10, 150, dynavig::solver::LinearSolverType::kSupernodal)
+    ->Name("Window10/dynavig_supernodal")->Unit(benchmark::kMillisecond);
 #ifdef DYNAVIG_HAVE_CERES
 BENCHMARK_CAPTURE(run_ceres, dense, 10, 150, ceres::DENSE_SCHUR)->Name("Window10/ceres_dense_schur")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_ceres, sparse, 10, 150, ceres::SPARSE_SCHUR)->Name("Window10/ceres_sparse_schur")->Unit(benchmark::kMillisecond);

@@ -47,9 +47,10 @@ int main(int argc, char** argv) {
   const std::map<std::string, LinearSolverType> linear_names = {{"auto", LinearSolverType::kAuto},
                                                                 {"dense", LinearSolverType::kDense},
                                                                 {"cholmod", LinearSolverType::kCholmod},
-                                                                {"simplicial", LinearSolverType::kSimplicial}};
+                                                                {"simplicial", LinearSolverType::kSimplicial},
+                                                                {"supernodal", LinearSolverType::kSupernodal}};
   app.add_option("--linear", linear, "reduced camera system back end")
-      ->check(CLI::IsMember({"auto", "dense", "cholmod", "simplicial"}));
+      ->check(CLI::IsMember({"auto", "dense", "cholmod", "simplicial", "supernodal"}));
   app.add_option("--iterations", iterations, "maximum number of LM iterations (linear solves)")->check(CLI::PositiveNumber);
   app.add_option("--threads", threads, "threads")->check(CLI::PositiveNumber);
   app.add_option("--function-tolerance", function_tolerance, "stop when |cost change| / cost falls below this");

@@ -202,7 +202,8 @@ TEST_CASE("BAL ladybug shrink-1800: reference cost, same steps on every back end
   dynavig::solver::Problem<double> problem;
   build_problem(bal, problem);
   Eigen::VectorXd dense_pose, dense_points;
-  for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSimplicial, LinearSolverType::kCholmod}) {
+  for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSimplicial, LinearSolverType::kCholmod,
+                                LinearSolverType::kSupernodal}) {
     CAPTURE(dynavig::solver::to_string(type));
     dynavig::solver::SolverOptions options;
     options.linear_solver = type;

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <type_traits>
 #include <vector>
@@ -236,13 +237,14 @@ TEST_CASE("the Schur step equals the full normal equations' for blocks without f
   }
 }
 
-TEST_CASE("dense, CHOLMOD and simplicial back ends give the same step") {
+TEST_CASE("dense, CHOLMOD, simplicial and supernodal back ends give the same step") {
   const BAScene scene = make_ba_scene(12, 120, 1.0, 5);
   BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 6);
   solver::Problem<double> problem;
   build_ba_problem(scene, state, problem);
   VectorX reference;
-  for (auto type : {LinearSolverType::kDense, LinearSolverType::kCholmod, LinearSolverType::kSimplicial}) {
+  for (auto type : {LinearSolverType::kDense, LinearSolverType::kCholmod, LinearSolverType::kSimplicial,
+                    LinearSolverType::kSupernodal}) {
     solver::SolverOptions options;
     options.linear_solver = type;
     solver::Solver<double> s;
@@ -295,6 +297,66 @@ TEST_CASE("the dense back end's envelope and blocked Cholesky solve S x = b, wit
     VectorX x;
     CHECK_FALSE(solver::DenseSolver<double>(n).solve(indefinite, b, x));
   }
+}
+
+TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S's lower triangle only") {
+  // 24 blocks of 1, 4, 6 and 9 (as scales, object states, poses and speed-bias blocks): a chain, a few random
+  // couplings, and two blocks coupled to all (as camera poses to objects): fill, and supernodes of several
+  // blocks. S = J^T J + I from one random residual block per coupled pair, so S is SPD with exactly this
+  // pattern. Reference: Eigen's LDLT on the full matrix; 1e-10 as for the dense back end (condition < 1e3).
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n01;
+  const int nb = 24;
+  const int choices[] = {1, 4, 6, 9};
+  std::vector<int> sizes(nb), offsets(nb);
+  int n = 0;
+  for (int b = 0; b < nb; ++b) {
+    sizes[b] = choices[std::size_t(rng() % 4)];
+    offsets[b] = n;
+    n += sizes[b];
+  }
+  std::vector<std::vector<int>> lower(nb);
+  for (int c = 0; c < nb; ++c) {
+    for (int r = c; r < nb; ++r) {
+      if (r == c || r == c + 1 || r >= nb - 2 || rng() % 10 == 0) lower[std::size_t(c)].push_back(r);
+    }
+  }
+  MatrixX S = MatrixX::Identity(n, n);
+  for (int c = 0; c < nb; ++c) {
+    for (int r : lower[std::size_t(c)]) {
+      MatrixX J = MatrixX::NullaryExpr(3, sizes[r], [&](Eigen::Index, Eigen::Index) { return n01(rng); });
+      MatrixX K = MatrixX::NullaryExpr(3, sizes[c], [&](Eigen::Index, Eigen::Index) { return n01(rng); });
+      S.block(offsets[r], offsets[r], sizes[r], sizes[r]) += J.transpose() * J;
+      S.block(offsets[c], offsets[c], sizes[c], sizes[c]) += K.transpose() * K;
+      if (r != c) {
+        S.block(offsets[r], offsets[c], sizes[r], sizes[c]) += J.transpose() * K;
+        S.block(offsets[c], offsets[r], sizes[c], sizes[r]) += K.transpose() * J;
+      }
+    }
+  }
+  const VectorX b = VectorX::NullaryExpr(n, [&](Eigen::Index) { return n01(rng); });
+  const VectorX expected = S.ldlt().solve(b);
+  solver::SupernodalSolver<double> supernodal(n, offsets, sizes, lower);
+  CHECK(supernodal.num_supernodes() < nb);
+  MatrixX S_lower = S;
+  S_lower.triangularView<Eigen::StrictlyUpper>().setConstant(std::numeric_limits<double>::quiet_NaN());
+  for (int pass = 0; pass < 2; ++pass) {  // the analysis is reused: a second factorisation gives the same x
+    VectorX x;
+    REQUIRE(supernodal.solve(S_lower, b, x));
+    CAPTURE(pass);
+    CHECK((x - expected).norm() <= 1e-10 * expected.norm());
+  }
+  MatrixX indefinite = S_lower;
+  indefinite(n / 2, n / 2) = -1.0;
+  VectorX x;
+  CHECK_FALSE(supernodal.solve(indefinite, b, x));
+  // A variable that is a combination of others up to rounding: refused as rank deficient.
+  MatrixX deficient = S;
+  const int last = n - 1;
+  deficient.row(last) = deficient.row(0);
+  deficient.col(last) = deficient.col(0);
+  deficient(last, last) = deficient(0, 0);
+  CHECK_FALSE(supernodal.solve(deficient, b, x));  // block nb - 1 is coupled to every block, so to block 0
 }
 
 TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one") {

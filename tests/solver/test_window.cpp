@@ -53,7 +53,8 @@ TEST_CASE("on a window the dense back end (speed-bias blocks first, envelope Cho
     test::SolverSink sink{problem};
     window.emit(state, sink);
     Eigen::VectorXd reference;
-    for (auto type : {solver::LinearSolverType::kDense, solver::LinearSolverType::kSimplicial, solver::LinearSolverType::kCholmod}) {
+    for (auto type : {solver::LinearSolverType::kDense, solver::LinearSolverType::kSimplicial, solver::LinearSolverType::kCholmod,
+                      solver::LinearSolverType::kSupernodal}) {
       solver::SolverOptions options;
       options.linear_solver = type;
       Eigen::VectorXd dx_pose, dx_points;

@@ -3,7 +3,8 @@
 // its lower triangle in a dense column-major matrix together with its block sparsity pattern:
 //   dense   Eigen LLT on the dense matrix (small windows);
 //   simplicial  Eigen SimplicialLLT on the sparse pattern (no dependency beyond Eigen);
-//   cholmod SuiteSparse CHOLMOD supernodal (cholmod_backend.hpp, when built with DYNAVIG_HAVE_CHOLMOD).
+//   cholmod SuiteSparse CHOLMOD supernodal (cholmod_backend.hpp, when built with DYNAVIG_HAVE_CHOLMOD);
+//   supernodal  the project's own supernodal Cholesky on the block pattern (supernodal.hpp, Eigen only).
 // The sparse back ends analyse the pattern once and refactorise numerically while it holds.
 
 #include <Eigen/Cholesky>
@@ -21,7 +22,7 @@
 
 namespace dynavig::solver {
 
-enum class LinearSolverType { kAuto, kDense, kSimplicial, kCholmod };
+enum class LinearSolverType { kAuto, kDense, kSimplicial, kCholmod, kSupernodal };
 
 inline const char* to_string(LinearSolverType type) {
   switch (type) {
@@ -29,6 +30,7 @@ inline const char* to_string(LinearSolverType type) {
     case LinearSolverType::kDense: return "dense";
     case LinearSolverType::kSimplicial: return "simplicial";
     case LinearSolverType::kCholmod: return "cholmod";
+    case LinearSolverType::kSupernodal: return "supernodal";
   }
   return "?";
 }

@@ -28,6 +28,7 @@
 #include "dynavig/solver/linear_solvers.hpp"
 #include "dynavig/solver/parallel.hpp"
 #include "dynavig/solver/problem.hpp"
+#include "dynavig/solver/supernodal.hpp"
 
 // Run-time AVX2 dispatch of the Schur pass (GCC / Clang on x86 only; a build for AVX2 or for another
 // architecture compiles the one path it has).
@@ -86,9 +87,10 @@ struct SolverOptions {
   Algorithm algorithm = Algorithm::kLevenbergMarquardt;
   LinearSolverType linear_solver = LinearSolverType::kAuto;
   // kAuto picks dense Cholesky when the reduced system is small or nearly dense (sparse factorisation
-  // gains little there: BAL's reduced camera systems are full), else a sparse one: Eigen's simplicial
-  // LLT up to cholmod_min_size, CHOLMOD's supernodal beyond (measured on the Window10 benchmark: simplicial
-  // 6.4 ms vs CHOLMOD 9.7 ms vs dense 15 ms for 10 factorisations of a 393-dim window, bench/RESULTS.md).
+  // gains little there: BAL's reduced camera systems are full), else a sparse one: the project's supernodal
+  // Cholesky on the block pattern up to cholmod_min_size, CHOLMOD's beyond (where CHOLMOD is built; else the
+  // supernodal one). On the Window10 benchmark's 393-dim system it factorises 3x faster than Eigen's
+  // simplicial LLT and CHOLMOD (bench/RESULTS.md).
   int dense_max_size = 100;
   double dense_min_density = 0.3;  // fraction of the lower triangle that is structurally non-zero
   int cholmod_min_size = 1000;
@@ -561,7 +563,15 @@ class Solver {
         linear_solver_ = make_dense_solver(problem, options);
         return LinearSolverType::kDense;
       }
-      type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSimplicial;
+#ifdef DYNAVIG_HAVE_CHOLMOD
+      type = n >= options.cholmod_min_size ? LinearSolverType::kCholmod : LinearSolverType::kSupernodal;
+#else
+      type = LinearSolverType::kSupernodal;
+#endif
+    }
+    if (type == LinearSolverType::kSupernodal) {
+      linear_solver_ = std::make_unique<SupernodalSolver<Scalar>>(n, offsets, sizes, lower);
+      return type;
     }
     const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
 #ifdef DYNAVIG_HAVE_CHOLMOD
