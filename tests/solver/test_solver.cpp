@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <initializer_list>
 #include <limits>
 #include <random>
 #include <type_traits>
@@ -75,6 +76,22 @@ VectorX full_normal_equation_step(solver::Problem<double>& problem, const solver
   MatrixX H = J.transpose() * J;
   for (int i = 0; i < dim; ++i) H(i, i) += lambda * std::clamp(H(i, i), options.min_lm_diagonal, options.max_lm_diagonal);
   return H.ldlt().solve(-J.transpose() * r);
+}
+
+// The Schur-complement step against the full normal equations' at each damping, to 1e-9 relative; and the
+// number of unknowns, when given.
+void check_schur_step(solver::Problem<double>& problem, std::initializer_list<double> lambdas, int unknowns = -1) {
+  for (double lambda : lambdas) {
+    solver::Solver<double> s;
+    VectorX dx_pose, dx_points;
+    REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
+    VectorX schur(dx_pose.size() + dx_points.size());
+    schur << dx_pose, dx_points;
+    const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
+    CAPTURE(lambda);
+    if (unknowns >= 0) CHECK(schur.size() == unknowns);
+    CHECK((schur - full).norm() <= 1e-9 * full.norm());
+  }
 }
 
 // Points seen through blocks of tangent sizes without fixed Schur kernels (2, 5) beside a fixed one (4):
@@ -187,16 +204,7 @@ TEST_CASE("the Schur-complement step equals the step of the full normal equation
   BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 4);
   solver::Problem<double> problem;
   build_ba_problem(scene, state, problem);
-  for (double lambda : {0.0, 1e-3, 1.0}) {
-    solver::Solver<double> s;
-    VectorX dx_pose, dx_points;
-    REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
-    VectorX schur(dx_pose.size() + dx_points.size());
-    schur << dx_pose, dx_points;
-    const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
-    CAPTURE(lambda);
-    CHECK((schur - full).norm() <= 1e-9 * full.norm());
-  }
+  check_schur_step(problem, {0.0, 1e-3, 1.0});
   // Blocks of different sizes coupled to the points (6-dim camera poses, 4-dim object poses, 1-dim object
   // scales), 9-dim speed-bias blocks beside them: the Schur kernels chosen per block pair at run time. Damped
   // only: the window's object scale is fixed by its prior alone, which leaves the undamped system ill-conditioned.
@@ -208,33 +216,14 @@ TEST_CASE("the Schur-complement step equals the step of the full normal equation
   solver::Problem<double> window_problem;
   test::SolverSink sink{window_problem};
   window.emit(window_state, sink);
-  for (double lambda : {1e-4, 1e-2}) {
-    solver::Solver<double> s;
-    VectorX dx_pose, dx_points;
-    REQUIRE(s.step(window_problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
-    VectorX schur(dx_pose.size() + dx_points.size());
-    schur << dx_pose, dx_points;
-    const VectorX full = full_normal_equation_step(window_problem, s, lambda, solver::SolverOptions());
-    CAPTURE(lambda);
-    CHECK((schur - full).norm() <= 1e-9 * full.norm());
-  }
+  check_schur_step(window_problem, {1e-4, 1e-2});
 }
 
 TEST_CASE("the Schur step equals the full normal equations' for blocks without fixed-size kernels") {
   OddSizedScene scene;
   solver::Problem<double> problem;
   build_odd_sized_problem(scene, problem);
-  for (double lambda : {0.0, 1e-2}) {
-    solver::Solver<double> s;
-    VectorX dx_pose, dx_points;
-    REQUIRE(s.step(problem, solver::SolverOptions(), lambda, &dx_pose, &dx_points));
-    VectorX schur(dx_pose.size() + dx_points.size());
-    schur << dx_pose, dx_points;
-    const VectorX full = full_normal_equation_step(problem, s, lambda, solver::SolverOptions());
-    CAPTURE(lambda);
-    CHECK(schur.size() == 2 * 3 + 4 * 3 + 5 * 3 + 3 * 30);
-    CHECK((schur - full).norm() <= 1e-9 * full.norm());
-  }
+  check_schur_step(problem, {0.0, 1e-2}, 2 * 3 + 4 * 3 + 5 * 3 + 3 * 30);
 }
 
 TEST_CASE("dense, CHOLMOD, simplicial and supernodal back ends give the same step") {

@@ -43,14 +43,15 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
     make_supernodes(sizes, structure);
     plan_assembly(offsets, sizes, lower);
     plan_updates();
-    // Scalar offsets of the blocks in elimination order (the solves' permuted vector).
+    // Per elimination position: the block's offset in S and its offset in the solves' permuted vector.
     permuted_offset_.assign(std::size_t(nb) + 1, 0);
-    for (int q = 0; q < nb; ++q) permuted_offset_[std::size_t(q) + 1] = permuted_offset_[std::size_t(q)] + sizes[std::size_t(order_[std::size_t(q)])];
     block_offset_.resize(std::size_t(nb));
     block_size_.resize(std::size_t(nb));
-    for (int q = 0; q < nb; ++q) {
-      block_offset_[std::size_t(q)] = offsets[std::size_t(order_[std::size_t(q)])];
-      block_size_[std::size_t(q)] = sizes[std::size_t(order_[std::size_t(q)])];
+    for (std::size_t q = 0; q < std::size_t(nb); ++q) {
+      const std::size_t b = std::size_t(order_[q]);
+      block_offset_[q] = offsets[b];
+      block_size_[q] = sizes[b];
+      permuted_offset_[q + 1] = permuted_offset_[q] + sizes[b];
     }
   }
 
@@ -199,11 +200,13 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
   // Where the block (row position r, column position c), r >= c, lives in the panels.
   std::size_t panel_index(int r, int c) const {
     const Supernode& s = supernodes_[std::size_t(supernode_of_[std::size_t(c)])];
-    return s.panel + std::size_t(panel_row(s, r)) + std::size_t(column_in_supernode_[std::size_t(c)]) * std::size_t(s.rows);
+    const std::size_t column = std::size_t(column_in_supernode_[std::size_t(c)]);
+    return s.panel + std::size_t(panel_row(s, r)) + column * std::size_t(s.rows);
   }
   int panel_ld(int c) const { return supernodes_[std::size_t(supernode_of_[std::size_t(c)])].rows; }
 
-  void plan_assembly(const std::vector<int>& offsets, const std::vector<int>& sizes, const std::vector<std::vector<int>>& lower) {
+  void plan_assembly(const std::vector<int>& offsets, const std::vector<int>& sizes,
+                     const std::vector<std::vector<int>>& lower) {
     assembly_.clear();
     for (std::size_t c = 0; c < lower.size(); ++c) {
       for (int r : lower[c]) {
@@ -237,7 +240,8 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
         for (std::size_t i = j; i < s.below.size(); ++i) {
           const int r = s.below[i], c = s.below[j];
           BlockOp op;
-          op.src = std::size_t(s.below_row[i] - s.cols) + std::size_t(s.below_row[j] - s.cols) * std::size_t(below_rows);
+          const std::size_t row = std::size_t(s.below_row[i] - s.cols), col = std::size_t(s.below_row[j] - s.cols);
+          op.src = row + col * std::size_t(below_rows);
           op.src_ld = below_rows;
           op.dst = panel_index(r, c);
           op.dst_ld = panel_ld(c);
@@ -309,7 +313,8 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
       for (std::size_t u = update_begin_[k]; u < update_begin_[k + 1]; ++u) {
         const BlockOp& op = updates_[u];
         PanelMap(panels_.data() + op.dst, op.rows, op.cols, Eigen::OuterStride<>(op.dst_ld)) -=
-            Eigen::Map<const MatrixX, 0, Eigen::OuterStride<>>(U.data() + op.src, op.rows, op.cols, Eigen::OuterStride<>(m));
+            Eigen::Map<const MatrixX, 0, Eigen::OuterStride<>>(U.data() + op.src, op.rows, op.cols,
+                                                               Eigen::OuterStride<>(m));
       }
     }
     return supernodes_.empty() || pivot_ratio_acceptable<Scalar>(min_pivot, size_);
