@@ -11,6 +11,9 @@
 
 #include "support/scratch_dir.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_config {
+
 using namespace dynavig;
 using system::SystemConfig;
 
@@ -403,3 +406,5 @@ TEST_CASE("read_config names the file") {
   REQUIRE_MESSAGE(empty.ok(), empty.error);
   CHECK(flatten(empty.value) == flatten(SystemConfig{}));
 }
+
+}  // namespace test_config

@@ -5,6 +5,9 @@
 
 #include "estimator_scene.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_estimator {
+
 using namespace dynavig;
 
 namespace {
@@ -148,3 +151,5 @@ TEST_CASE("estimator: bad input degrades, never NaN") {
   MESSAGE("bad input: ATE ", e.ate, " m, ", e.estimated, " of ", est.size(), " estimated");
   CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
 }
+
+}  // namespace test_estimator

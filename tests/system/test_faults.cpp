@@ -31,6 +31,9 @@
 #include "dynavig/sim/sequence.hpp"
 #include "dynavig/system/replay.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_faults {
+
 namespace {
 
 using namespace dynavig;
@@ -383,3 +386,5 @@ TEST_CASE("faults: state sizes stay bounded") {
     CHECK(run->result.max_points > 0);
   }
 }
+
+}  // namespace test_faults

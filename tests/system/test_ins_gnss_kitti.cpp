@@ -17,6 +17,9 @@
 #include "dynavig/io/kitti_timestamps.hpp"
 #include "dynavig/system/estimator.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_ins_gnss_kitti {
+
 using namespace dynavig;
 
 namespace {
@@ -230,3 +233,5 @@ TEST_CASE("INS/GNSS on KITTI drive 0042: real IMU, 1 Hz simulated GNSS, the whol
   CHECK(max_of(e_h) < 4 * sd_h);
   CHECK(max_of(e_v) < 4 * sd_v);
 }
+
+}  // namespace test_ins_gnss_kitti

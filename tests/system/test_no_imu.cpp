@@ -19,6 +19,9 @@
 #include "dynavig/sim/sequence.hpp"
 #include "dynavig/system/replay.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_no_imu {
+
 using namespace dynavig;
 
 TEST_CASE("no-IMU mode on dynavig-sim urban: every frame, finite, camera ATE below the fixes' own error") {
@@ -70,3 +73,5 @@ TEST_CASE("no-IMU mode on dynavig-sim urban: every frame, finite, camera ATE bel
   const auto metrics = system::replay_metrics(o, in.value, res);
   CHECK(metrics["mode"].get<std::string>() == "no-imu");
 }
+
+}  // namespace test_no_imu

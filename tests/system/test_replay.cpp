@@ -23,6 +23,9 @@
 #include "dynavig/sim/sequence.hpp"
 #include "dynavig/system/replay.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_replay {
+
 namespace {
 
 using namespace dynavig;
@@ -210,3 +213,5 @@ TEST_CASE("replay: a missing input names the file") {
   REQUIRE(!in.ok());
   CHECK(in.error.find("calib/0007.txt") != std::string::npos);
 }
+
+}  // namespace test_replay

@@ -24,6 +24,9 @@
 #include "dynavig/sim/replica.hpp"
 #include "dynavig/system/replay.hpp"
 
+// A namespace per file: the system tests build as one translation unit (tests/system/CMakeLists.txt).
+namespace test_replica_replay {
+
 namespace {
 
 using namespace dynavig;
@@ -106,3 +109,5 @@ TEST_CASE("replay: an RRC folder without the sequence's files names the folder")
   CHECK(in.error.find(dir.path("rrc")) != std::string::npos);
   CHECK(in.error.find("0003.txt") != std::string::npos);
 }
+
+}  // namespace test_replica_replay
