@@ -148,4 +148,16 @@ inline void build_ba_problem(const BAScene& scene, BAState& state, solver::Probl
   }
 }
 
+// Stacked tangent error est (-) truth of the free cameras, in the solver's reduced order.
+inline Eigen::VectorXd camera_error(const BAState& est, const BAState& truth, const solver::Problem<double>& problem,
+                                    const solver::SystemLayout& layout) {
+  Eigen::VectorXd e(layout.reduced_size);
+  for (std::size_t c = 0; c < est.cameras.size(); ++c) {
+    const int off = layout.pose_offset[problem.block_id(est.cameras[c].data())];
+    if (off < 0) continue;
+    solver::PoseManifold::minus(est.cameras[c].data(), truth.cameras[c].data(), e.data() + off);
+  }
+  return e;
+}
+
 }  // namespace dynavig::test

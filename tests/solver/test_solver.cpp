@@ -29,18 +29,6 @@ using VectorX = Eigen::VectorXd;
 
 namespace {
 
-// Stacked tangent error est (-) truth of the free cameras, in the solver's reduced order.
-VectorX camera_error(const BAState& est, const BAState& truth, const solver::Problem<double>& problem,
-                     const solver::SystemLayout& layout) {
-  VectorX e(layout.reduced_size);
-  for (std::size_t c = 0; c < est.cameras.size(); ++c) {
-    const int off = layout.pose_offset[problem.block_id(est.cameras[c].data())];
-    if (off < 0) continue;
-    solver::PoseManifold::minus(est.cameras[c].data(), truth.cameras[c].data(), e.data() + off);
-  }
-  return e;
-}
-
 // Chi-square(k) is within k +- z sqrt(2k) with overwhelming probability for z = 5 (k >= 100: the
 // distribution is near normal; P(|Z| > 5) < 6e-7).
 bool within_chi2(double value, double dof, double z = 5.0) { return std::abs(value - dof) <= z * std::sqrt(2.0 * dof); }
@@ -288,64 +276,108 @@ TEST_CASE("the dense back end's envelope and blocked Cholesky solve S x = b, wit
   }
 }
 
-TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S's lower triangle only") {
-  // 24 blocks of 1, 4, 6 and 9 (as scales, object states, poses and speed-bias blocks): a chain, a few random
-  // couplings, and two blocks coupled to all (as camera poses to objects): fill, and supernodes of several
-  // blocks. S = J^T J + I from one random residual block per coupled pair, so S is SPD with exactly this
-  // pattern. Reference: Eigen's LDLT on the full matrix; 1e-10 as for the dense back end (condition < 1e3).
-  std::mt19937 rng(5);
+namespace {
+
+// An SPD matrix on a block pattern: blocks of sizes drawn from `choices` (1, 4, 6, 9: scales, object states,
+// poses, speed-bias blocks), a chain, a few random couplings and the last two blocks coupled to all (as camera
+// poses to objects): fill, and supernodes of several blocks. S = J^T J + I from one random residual block per
+// coupled pair, so S is SPD with exactly this pattern (condition < 1e3 for these sizes).
+struct BlockPatternMatrix {
+  std::vector<int> sizes, offsets;
+  std::vector<std::vector<int>> lower;  // lower[c]: the blocks r >= c coupled to block c
+  MatrixX S;
+};
+
+BlockPatternMatrix random_block_pattern_matrix(int nb, const std::vector<int>& choices, unsigned seed) {
+  std::mt19937 rng(seed);
   std::normal_distribution<double> n01;
-  const int nb = 24;
-  const int choices[] = {1, 4, 6, 9};
-  std::vector<int> sizes(nb), offsets(nb);
+  BlockPatternMatrix m;
+  m.sizes.resize(std::size_t(nb));
+  m.offsets.resize(std::size_t(nb));
   int n = 0;
-  for (int b = 0; b < nb; ++b) {
-    sizes[b] = choices[std::size_t(rng() % 4)];
-    offsets[b] = n;
-    n += sizes[b];
+  for (std::size_t b = 0; b < std::size_t(nb); ++b) {
+    m.sizes[b] = choices[rng() % choices.size()];
+    m.offsets[b] = n;
+    n += m.sizes[b];
   }
-  std::vector<std::vector<int>> lower(nb);
+  m.lower.resize(std::size_t(nb));
   for (int c = 0; c < nb; ++c) {
     for (int r = c; r < nb; ++r) {
-      if (r == c || r == c + 1 || r >= nb - 2 || rng() % 10 == 0) lower[std::size_t(c)].push_back(r);
+      if (r == c || r == c + 1 || r >= nb - 2 || rng() % 10 == 0) m.lower[std::size_t(c)].push_back(r);
     }
   }
-  MatrixX S = MatrixX::Identity(n, n);
+  m.S = MatrixX::Identity(n, n);
   for (int c = 0; c < nb; ++c) {
-    for (int r : lower[std::size_t(c)]) {
-      MatrixX J = MatrixX::NullaryExpr(3, sizes[r], [&](Eigen::Index, Eigen::Index) { return n01(rng); });
-      MatrixX K = MatrixX::NullaryExpr(3, sizes[c], [&](Eigen::Index, Eigen::Index) { return n01(rng); });
-      S.block(offsets[r], offsets[r], sizes[r], sizes[r]) += J.transpose() * J;
-      S.block(offsets[c], offsets[c], sizes[c], sizes[c]) += K.transpose() * K;
+    for (int r : m.lower[std::size_t(c)]) {
+      const int rs = m.sizes[std::size_t(r)], cs = m.sizes[std::size_t(c)];
+      const int ro = m.offsets[std::size_t(r)], co = m.offsets[std::size_t(c)];
+      MatrixX J = MatrixX::NullaryExpr(3, rs, [&](Eigen::Index, Eigen::Index) { return n01(rng); });
+      MatrixX K = MatrixX::NullaryExpr(3, cs, [&](Eigen::Index, Eigen::Index) { return n01(rng); });
+      m.S.block(ro, ro, rs, rs) += J.transpose() * J;
+      m.S.block(co, co, cs, cs) += K.transpose() * K;
       if (r != c) {
-        S.block(offsets[r], offsets[c], sizes[r], sizes[c]) += J.transpose() * K;
-        S.block(offsets[c], offsets[r], sizes[c], sizes[r]) += K.transpose() * J;
+        m.S.block(ro, co, rs, cs) += J.transpose() * K;
+        m.S.block(co, ro, cs, rs) += K.transpose() * J;
       }
     }
   }
-  const VectorX b = VectorX::NullaryExpr(n, [&](Eigen::Index) { return n01(rng); });
-  const VectorX expected = S.ldlt().solve(b);
-  solver::SupernodalSolver<double> supernodal(n, offsets, sizes, lower);
-  CHECK(supernodal.num_supernodes() < nb);
-  MatrixX S_lower = S;
-  S_lower.triangularView<Eigen::StrictlyUpper>().setConstant(std::numeric_limits<double>::quiet_NaN());
-  for (int pass = 0; pass < 2; ++pass) {  // the analysis is reused: a second factorisation gives the same x
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S's lower triangle only") {
+  // Reference: Eigen's LDLT on the full matrix; 1e-10 as for the dense back end (condition < 1e3).
+  for (const std::vector<int>& choices : {std::vector<int>{1, 4, 6, 9}, std::vector<int>{1}}) {
+    CAPTURE(choices.size());
+    const BlockPatternMatrix m = random_block_pattern_matrix(24, choices, 5);
+    const int nb = int(m.sizes.size());
+    const int n = int(m.S.rows());
+    std::mt19937 rng(6);
+    std::normal_distribution<double> n01;
+    const VectorX b = VectorX::NullaryExpr(n, [&](Eigen::Index) { return n01(rng); });
+    const VectorX expected = m.S.ldlt().solve(b);
+    solver::SupernodalSolver<double> supernodal(n, m.offsets, m.sizes, m.lower);
+    // The last blocks are coupled to all: the elimination ends in one clique, a supernode of several blocks.
+    CHECK(supernodal.num_supernodes() <= nb - 2);
+    MatrixX S_lower = m.S;
+    S_lower.triangularView<Eigen::StrictlyUpper>().setConstant(std::numeric_limits<double>::quiet_NaN());
+    for (int pass = 0; pass < 2; ++pass) {  // the analysis is reused: a second factorisation gives the same x
+      VectorX x;
+      REQUIRE(supernodal.solve(S_lower, b, x));
+      CAPTURE(pass);
+      CHECK((x - expected).norm() <= 1e-10 * expected.norm());
+    }
     VectorX x;
-    REQUIRE(supernodal.solve(S_lower, b, x));
-    CAPTURE(pass);
-    CHECK((x - expected).norm() <= 1e-10 * expected.norm());
+    MatrixX indefinite = S_lower;
+    indefinite(n / 2, n / 2) = -1.0;
+    CHECK_FALSE(supernodal.solve(indefinite, b, x));
+    // A NaN on the diagonal passes a pivot test "<= 0"; it must be refused all the same.
+    MatrixX not_finite = S_lower;
+    not_finite(n / 2, n / 2) = std::numeric_limits<double>::quiet_NaN();
+    CHECK_FALSE(supernodal.solve(not_finite, b, x));
+    // A variable that is a combination of others up to rounding: refused as rank deficient.
+    MatrixX deficient = m.S;
+    const int last = n - 1;
+    deficient.row(last) = deficient.row(0);
+    deficient.col(last) = deficient.col(0);
+    deficient(last, last) = deficient(0, 0);
+    CHECK_FALSE(supernodal.solve(deficient, b, x));  // block nb - 1 is coupled to every block, so to block 0
   }
-  MatrixX indefinite = S_lower;
-  indefinite(n / 2, n / 2) = -1.0;
+}
+
+TEST_CASE("the supernodal back end on one block, and on none") {
+  BlockPatternMatrix m = random_block_pattern_matrix(1, {6}, 7);
+  const VectorX b = VectorX::LinSpaced(6, 1.0, 6.0);
+  const VectorX expected = m.S.ldlt().solve(b);
+  solver::SupernodalSolver<double> one(6, m.offsets, m.sizes, m.lower);
   VectorX x;
-  CHECK_FALSE(supernodal.solve(indefinite, b, x));
-  // A variable that is a combination of others up to rounding: refused as rank deficient.
-  MatrixX deficient = S;
-  const int last = n - 1;
-  deficient.row(last) = deficient.row(0);
-  deficient.col(last) = deficient.col(0);
-  deficient(last, last) = deficient(0, 0);
-  CHECK_FALSE(supernodal.solve(deficient, b, x));  // block nb - 1 is coupled to every block, so to block 0
+  REQUIRE(one.solve(m.S, b, x));
+  CHECK((x - expected).norm() <= 1e-10 * expected.norm());
+  solver::SupernodalSolver<double> none(0, {}, {}, {});
+  MatrixX empty(0, 0);
+  REQUIRE(none.solve(empty, VectorX(), x));
+  CHECK(x.size() == 0);
 }
 
 TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one") {
@@ -437,6 +469,36 @@ TEST_CASE("solutions are bit-identical for any thread count") {
   }
 }
 
+TEST_CASE("solutions are bit-identical for any thread count on a window with blocks of four sizes") {
+  // The mixed-size Schur pass (1-, 4-, 6- and 9-dim blocks beside the points) cut into one row range per thread.
+  std::vector<test::WindowProblem::State> results;
+  const test::WindowProblem window{test::WindowSpec()};
+  for (int threads : {1, 2, 3}) {
+    test::WindowProblem::State state = window.initial();
+    solver::Problem<double> problem;
+    test::SolverSink sink{problem};
+    window.emit(state, sink);
+    solver::SolverOptions options;
+    options.num_threads = threads;
+    options.max_iterations = 5;
+    solver::Solver<double>().solve(problem, options);
+    results.push_back(state);
+  }
+  auto same = [](const auto& a, const auto& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+  };
+  for (std::size_t i = 1; i < results.size(); ++i) {
+    CAPTURE(i);
+    CHECK(same(results[i].poses, results[0].poses));
+    CHECK(same(results[i].speed_biases, results[0].speed_biases));
+    CHECK(same(results[i].points, results[0].points));
+    CHECK(same(results[i].object_poses, results[0].object_poses));
+    CHECK(same(results[i].object_velocities, results[0].object_velocities));
+    CHECK(same(results[i].scales, results[0].scales));
+    CHECK(same(results[i].object_points, results[0].object_points));
+  }
+}
+
 TEST_CASE("robust losses reject 20% gross outliers; least squares does not") {
   BAScene scene = make_ba_scene(15, 200, 1.0, 9);
   const BAState truth = state_from(scene.cameras_true, scene.points_true);
@@ -517,21 +579,26 @@ TEST_CASE("failures give a status and leave finite states") {
   SUBCASE("an unfixed gauge: Gauss-Newton reports a rank-deficient system, LM still converges") {
     const BAScene scene = make_ba_scene(6, 50, 1.0, 12);
     for (auto algorithm : {solver::Algorithm::kGaussNewton, solver::Algorithm::kLevenbergMarquardt}) {
-      BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 13, 0);
-      const BAState start = state;
-      solver::Problem<double> problem;
-      build_ba_problem(scene, state, problem, /*fixed_cameras=*/0);
-      solver::SolverOptions options;
-      options.algorithm = algorithm;
-      const auto summary = solver::Solver<double>().solve(problem, options);
-      for (const auto& c : state.cameras) CHECK(Eigen::Map<const Eigen::Matrix<double, 7, 1>>(c.data()).allFinite());
-      if (algorithm == solver::Algorithm::kGaussNewton) {
-        CHECK(summary.termination == Termination::kLinearSolverFailure);
-        CHECK(std::memcmp(state.cameras.data(), start.cameras.data(), start.cameras.size() * 7 * sizeof(double)) == 0);
-      } else {
-        CHECK(summary.final_cost < summary.initial_cost);
-        // dof: residuals less the unknowns less the 7-dim gauge they do not fix.
-        CHECK(within_chi2(2.0 * summary.final_cost, 2.0 * scene.observations.size() - (36 + 150 - 7)));
+      for (auto linear : {LinearSolverType::kDense, LinearSolverType::kSupernodal, LinearSolverType::kSimplicial,
+                          LinearSolverType::kCholmod}) {
+        CAPTURE(std::string(solver::to_string(linear)));
+        BAState state = perturbed_state(scene, 0.01, 0.1, 0.1, 13, 0);
+        const BAState start = state;
+        solver::Problem<double> problem;
+        build_ba_problem(scene, state, problem, /*fixed_cameras=*/0);
+        solver::SolverOptions options;
+        options.algorithm = algorithm;
+        options.linear_solver = linear;
+        const auto summary = solver::Solver<double>().solve(problem, options);
+        for (const auto& c : state.cameras) CHECK(Eigen::Map<const Eigen::Matrix<double, 7, 1>>(c.data()).allFinite());
+        if (algorithm == solver::Algorithm::kGaussNewton) {
+          CHECK(summary.termination == Termination::kLinearSolverFailure);
+          CHECK(std::memcmp(state.cameras.data(), start.cameras.data(), start.cameras.size() * 7 * sizeof(double)) == 0);
+        } else {
+          CHECK(summary.final_cost < summary.initial_cost);
+          // dof: residuals less the unknowns less the 7-dim gauge they do not fix.
+          CHECK(within_chi2(2.0 * summary.final_cost, 2.0 * scene.observations.size() - (36 + 150 - 7)));
+        }
       }
     }
   }

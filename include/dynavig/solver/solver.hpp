@@ -298,13 +298,13 @@ class Solver {
   struct PointLink {
     int point;
     int position;  // index of this pose in the point's pose list
-    int slot;      // offset of this pose's W block (tangent x 3) in W_ and Y_
+    int slot;      // offset of this pose's W block (tangent x 3) in W_
   };
   // One pose of a point's pose list (point_entries_, begin at point_entry_begin_[p]).
   struct PointEntry {
     int offset;   // the pose's offset in the reduced system
     int tangent;  // its tangent size
-    int slot;     // offset of its W block in W_ and Y_
+    int slot;     // offset of its W block in W_
     int rank;     // its index among the blocks coupled to points (coupled_offsets_)
   };
 
@@ -654,7 +654,7 @@ class Solver {
 
   // Points out: (V + lambda D)^-1, then S and rhs by rows of pose blocks, with Y = W (V + lambda D)^-1 formed
   // in the pass. The kernels run on fixed-size blocks for the tangent sizes of the project's blocks (1, 4, 6,
-  // 9), on runtime-size loops with the same arithmetic otherwise.
+  // 9), on runtime-size Eigen products otherwise (schur_point_row_dynamic).
   bool eliminate_points(Scalar lambda) {
     const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
     point_ok_.assign(std::size_t(num_chunks), 1);
@@ -1101,6 +1101,9 @@ class Solver {
   std::vector<Scalar> packed_;  // the coupled lower blocks of S during the Schur pass (build_structure)
   int uniform_tangent_ = 0;
 
+  // S_: only its lower triangle is S (every back end and reduced_system read that); the strict upper triangle
+  // of its diagonal blocks is scratch (the AVX2 kernel's chunks straddle the diagonal, the envelope Cholesky
+  // writes L there).
   MatrixX H_, S_;
   VectorX g_pose_, rhs_, dx_pose_, diag_pose_, jacobi_, rhs_scaled_;
   std::vector<Scalar> V_, Vinv_, g_points_, dx_points_, W_;

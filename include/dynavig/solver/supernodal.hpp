@@ -6,7 +6,7 @@
 // there, CHOLMOD's supernodal on call overhead at these sizes.
 // Analysis, once per pattern: an approximate minimum degree ordering of the block graph (Eigen's AMD), the
 // block structure of L (each column's rows: its own couplings and its elimination-tree children's rows),
-// fundamental supernodes (runs of columns each nested in the next: L_j = {j+1} u L_{j+1}), and the plans that
+// supernodes (maximal runs of columns each nested in the next: L_j = {j+1} u L_{j+1}), and the plans that
 // copy S into the supernodes' dense panels and scatter each supernode's update into its ancestors'.
 // Factorisation, right-looking: per supernode, L_D = chol(D), L_B = B L_D^-T, then U = L_B L_B^T is
 // subtracted from the panels of the supernodes owning its columns. The order of every operation depends on
@@ -303,7 +303,11 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
       const bool failed = s.cols < kBlockedFrom ? Eigen::internal::llt_inplace<Scalar, Eigen::Lower>::unblocked(D) >= 0
                                                 : Eigen::internal::llt_inplace<Scalar, Eigen::Lower>::blocked(D) >= 0;
       if (failed) return false;
-      for (int i = 0; i < s.cols; ++i) min_pivot = std::min(min_pivot, double(D(i, i)) * double(D(i, i)));
+      for (int i = 0; i < s.cols; ++i) {
+        // llt_inplace rejects a pivot <= 0 only: a NaN one passes it (and std::min would drop it).
+        if (!(D(i, i) > Scalar(0))) return false;
+        min_pivot = std::min(min_pivot, double(D(i, i)) * double(D(i, i)));
+      }
       if (s.rows == s.cols) continue;
       PanelMap B = below(s);
       D.template triangularView<Eigen::Lower>().adjoint().template solveInPlace<Eigen::OnTheRight>(B);
