@@ -82,7 +82,11 @@ TEST_CASE_TEMPLATE("a static object is static, moving objects are moving", S, do
   // parallel to the camera's translation give depth sequences far from constant.
   const std::vector<std::pair<Eigen::Vector3d, double>> motions = {
       {{0, 5, 0}, 0.0}, {{4, 3, 0}, 0.4}, {{-3, 2, 0}, -0.3}};
-  for (const auto& [velocity, yaw_rate] : motions) {
+  // Named references, not structured bindings: doctest's INFO captures in a lambda, which C++17 forbids for
+  // structured bindings (GCC accepts it, clang does not).
+  for (const auto& motion : motions) {
+    const Eigen::Vector3d& velocity = motion.first;
+    const double yaw_rate = motion.second;
     for (unsigned seed = 1; seed <= 3; ++seed) {
       const auto moving = make_scene<S>({25, -6, 0.77}, velocity, yaw_rate, 10.0, kSigma, 11, seed);
       const auto result = object::classify_motion_state(moving.T_NC, moving.tracks);
@@ -216,8 +220,10 @@ TEST_CASE_TEMPLATE("boxes alone: parked cars static, moving cars moving, the co-
   // recovered: it is the ratio of the ego's 20 m of travel to the change of the box depths, sigma ~0.6 m / 20 m
   // = 0.03 (0.6 m: the depth noise along the ray, 1 px on a 40-110 px box plus the extent), 0.1 is 3 sigma.
   for (unsigned seed = 1; seed <= 5; ++seed) {
-    for (const auto& [centre, scale] : std::vector<std::pair<Eigen::Vector3d, double>>{
+    for (const auto& parked : std::vector<std::pair<Eigen::Vector3d, double>>{
              {{30, -0.5, 0.76}, 1.05}, {{20, -4, 0.76}, 0.92}, {{28, 3.5, 0.76}, 1.0}}) {
+      const Eigen::Vector3d& centre = parked.first;  // named, not bound: INFO captures it (see above)
+      const double scale = parked.second;
       const auto [T_NC, boxes] = make_boxes<S>(centre, Eigen::Vector3d::Zero(), 10.0, scale, kSigma, 21, seed);
       const auto r = object::classify_box_motion(T_NC, boxes);
       INFO("parked at ", centre.transpose(), " seed ", seed, ": chi2 ", r.chi2, " dof ", r.dof, " scale ", r.scale);
@@ -230,7 +236,10 @@ TEST_CASE_TEMPLATE("boxes alone: parked cars static, moving cars moving, the co-
   const std::vector<std::tuple<Eigen::Vector3d, Eigen::Vector3d, double>> moving = {
       {{15, 0, 0.76}, {10, 0, 0}, 10.0}, {{20, -3.5, 0.76}, {5, 0, 0}, 10.0}, {{40, 3.5, 0.76}, {-10, 0, 0}, 10.0},
       {{25, -6, 0.76}, {0, 5, 0}, 10.0}, {{20, -4, 0.76}, {5, 0, 0}, 0.0}};
-  for (const auto& [centre, velocity, ego] : moving) {
+  for (const auto& motion : moving) {
+    const Eigen::Vector3d& centre = std::get<0>(motion);  // named, not bound: INFO captures them (see above)
+    const Eigen::Vector3d& velocity = std::get<1>(motion);
+    const double ego = std::get<2>(motion);
     for (unsigned seed = 1; seed <= 3; ++seed) {
       const auto [T_NC, boxes] = make_boxes<S>(centre, velocity, ego, 1.0, kSigma, 21, seed);
       const auto r = object::classify_box_motion(T_NC, boxes);

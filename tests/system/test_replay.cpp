@@ -109,7 +109,11 @@ TEST_CASE("replay of dynavig-sim urban: outputs, accuracy, ablations") {
     CHECK(m.contains("skipped_frames"));
     CHECK(m["estimated_frames"].get<int>() + int(m["skipped_frames"].size()) == 100);
     REQUIRE(!m["objects"].empty());
-    for (const auto& [name, ob] : m["objects"].items()) {
+    for (const auto& item : m["objects"].items()) {
+      // Named copies, not a structured binding: doctest's CHECK_MESSAGE captures in a lambda, which C++17
+      // forbids for structured bindings (GCC accepts it, clang does not).
+      const std::string name = item.key();
+      const auto& ob = item.value();
       CHECK_MESSAGE(std::ifstream(full.out + "/objects/" + name + ".tum").good(), name);
       for (const char* key : {"ate_rmse_m", "rpe_t_m_per_m", "rpe_r_deg_per_m", "scale_error"}) CHECK_MESSAGE(ob.contains(key), name << "." << key);
     }
