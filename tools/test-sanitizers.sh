@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# The whole test suite again, built with AddressSanitizer + UndefinedBehaviorSanitizer (GCC), into
+# The whole test suite again, built with AddressSanitizer + UndefinedBehaviorSanitizer, into
 # build-asan/ (or $DYNAVIG_ASAN_BUILD_DIR). Any finding aborts its test (-fno-sanitize-recover=all), so a
 # green run means zero findings. -O1 keeps ASan's stack traces exact and the suite fast enough; NDEBUG is
-# left undefined so Eigen's and the standard library's assertions run too.
+# left undefined so Eigen's and the standard library's assertions run too. GCC by default; DYNAVIG_ASAN_CXX=clang++
+# builds with clang (as the fuzzers are) and line tables only (-gline-tables-only: file:line in every report),
+# faster and in less than half GCC's memory, but one test fails there on its numbers (README "Sanitizers and
+# fuzzing").
 # Not run here, with the reason:
 #   firmware_profile_*  a compile of the core with -fno-exceptions -fno-rtti (flags of its own), no sanitizer
 #   aarch64_*           cross-built and run under qemu-aarch64, which cannot host ASan's shadow memory
@@ -12,8 +15,12 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build_dir=${DYNAVIG_ASAN_BUILD_DIR:-$root/build-asan}
 jobs=${DYNAVIG_JOBS:-$(nproc)}
 "$root/tools/setup.sh" all
+cxx=${DYNAVIG_ASAN_CXX:-g++}
+debug=-g
+if [[ $($cxx --version) == *clang* ]]; then debug=-gline-tables-only; fi
 flags="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
-cmake -S "$root" -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+cmake -S "$root" -B "$build_dir" -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 $debug" \
   -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   -DDYNAVIG_BUILD_BENCHMARKS=OFF >/dev/null
 cmake --build "$build_dir" -j"$jobs" --target dynavig_tests  # the tests and the binaries they run, no examples
