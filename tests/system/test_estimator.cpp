@@ -80,6 +80,8 @@ TEST_CASE("estimator: fused, VIO and IMU + GNSS on the urban trajectory") {
   CHECK(ef.ate < ei.ate);
   CHECK(ef.ate < ev.ate);
   // Once the heading has converged (10 s: four more fixes after the initial fit) it stays within 1 deg (vision sees the body-frame direction of travel).
+  // Not derived, and it holds for this seed only: scene seeds 2-8 give 0.89-1.79 deg, clang's rounding 1.40 deg
+  // here (README "Sanitizers and fuzzing"); a bound from the heading's observability is owed.
   CHECK(yaw_error_after(scene, fused, 10.0) < 1.0);
 }
 
