@@ -55,9 +55,13 @@ void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
   state.counters["final_cost"] = summary.final_cost;
   state.counters["iterations"] = summary.iterations;
   state.counters["reduced_size"] = summary.reduced_size;
+  state.counters["ms_analyze"] = 1e3 * summary.time_analyze;
   state.counters["ms_linearize"] = 1e3 * summary.time_linearize;
   state.counters["ms_schur"] = 1e3 * summary.time_schur;
   state.counters["ms_factorize"] = 1e3 * summary.time_factorize;
+  state.counters["ms_backsubstitute"] = 1e3 * summary.time_backsubstitute;
+  state.counters["ms_evaluate"] = 1e3 * summary.time_evaluate;
+  state.counters["ms_solve"] = 1e3 * summary.time_total;
 }
 
 #ifdef DYNAVIG_HAVE_CERES

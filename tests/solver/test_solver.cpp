@@ -450,6 +450,92 @@ TEST_CASE("a solver kept across problems gives the solutions of a new one") {
   CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
 }
 
+namespace {
+// Forwards a window to a SolverSink without its first dynamics factor (object 0's v_0 - v_1): the same blocks
+// (the kinematic factors still touch both velocities), a block pattern of S without the pair (v_0, v_1).
+struct WithoutFirstDynamicsSink {
+  test::SolverSink inner;
+  int dynamics_seen = 0;
+  template <typename Manifold>
+  void block(double* values) { inner.block<Manifold>(values); }
+  void eliminate(double* values) { inner.eliminate(values); }
+  template <typename R, std::size_t K>
+  void residual(const R& r, const std::array<double*, K>& blocks) {
+    if constexpr (std::is_same_v<R, object::DynamicsFactor<double>>) {
+      if (dynamics_seen++ == 0) return;
+    }
+    inner.residual(r, blocks);
+  }
+};
+}  // namespace
+
+TEST_CASE("a solver kept across windows gives a new one's solutions, with its sparse analysis reused or redone") {
+  // A sliding-window caller keeps one solver: the sparse back end's analysis is reused while S's block
+  // pattern holds, and H and S are not cleared between solves of the same size. Each solve below must equal
+  // a new solver's, bit for bit: after one of the same pattern (reuse), of the same blocks but another
+  // pattern (same sizes and offsets: the analysis must be redone), and after the dense back end (which leaves
+  // its factor in S). The windows are 393-dim, so kAuto takes the supernodal back end.
+  const test::WindowProblem window{test::WindowSpec()};
+  test::WindowSpec other_spec;
+  other_spec.seed = 2;
+  const test::WindowProblem other{other_spec};
+  enum class Shape { kFull, kWithoutFirstDynamics };
+  struct Solve {
+    const test::WindowProblem* window;
+    Shape shape;
+    solver::LinearSolverType back_end;
+  };
+  const std::vector<Solve> sequence = {
+      {&window, Shape::kFull, solver::LinearSolverType::kAuto},
+      {&window, Shape::kFull, solver::LinearSolverType::kAuto},                  // same pattern: analysis reused
+      {&other, Shape::kFull, solver::LinearSolverType::kAuto},                   // other values and tracks, same pattern
+      {&window, Shape::kFull, solver::LinearSolverType::kDense},
+      {&window, Shape::kWithoutFirstDynamics, solver::LinearSolverType::kAuto},
+      {&window, Shape::kFull, solver::LinearSolverType::kAuto},  // same blocks, another pattern: analysis redone
+      {&window, Shape::kFull, solver::LinearSolverType::kSimplicial},
+      {&window, Shape::kFull, solver::LinearSolverType::kSupernodal},
+  };
+
+  auto same = [](const auto& a, const auto& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+  };
+  solver::Solver<double> kept;
+  for (std::size_t i = 0; i < sequence.size(); ++i) {
+    CAPTURE(i);
+    const Solve& solve = sequence[i];
+    solver::SolverOptions options;
+    options.max_iterations = 5;
+    options.linear_solver = solve.back_end;
+    std::vector<test::WindowProblem::State> results;
+    std::vector<double> costs;
+    for (bool reuse : {true, false}) {
+      test::WindowProblem::State state = solve.window->initial();
+      solver::Problem<double> problem;
+      if (solve.shape == Shape::kFull) {
+        test::SolverSink sink{problem};
+        solve.window->emit(state, sink);
+      } else {
+        WithoutFirstDynamicsSink sink{test::SolverSink{problem}};
+        solve.window->emit(state, sink);
+      }
+      solver::Solver<double> fresh;
+      const solver::SolverSummary summary = (reuse ? kept : fresh).solve(problem, options);
+      CHECK(summary.reduced_size == 393);
+      CHECK(summary.iterations == options.max_iterations);
+      costs.push_back(summary.final_cost);
+      results.push_back(state);
+    }
+    CHECK(costs[0] == costs[1]);
+    CHECK(same(results[0].poses, results[1].poses));
+    CHECK(same(results[0].speed_biases, results[1].speed_biases));
+    CHECK(same(results[0].points, results[1].points));
+    CHECK(same(results[0].object_poses, results[1].object_poses));
+    CHECK(same(results[0].object_velocities, results[1].object_velocities));
+    CHECK(same(results[0].scales, results[1].scales));
+    CHECK(same(results[0].object_points, results[1].object_points));
+  }
+}
+
 TEST_CASE("solutions are bit-identical for any thread count") {
   const BAScene scene = make_ba_scene(15, 400, 1.0, 7);
   std::vector<BAState> results;

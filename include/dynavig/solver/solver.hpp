@@ -30,10 +30,11 @@
 #include "dynavig/solver/problem.hpp"
 #include "dynavig/solver/supernodal.hpp"
 
-// Run-time AVX2 dispatch of the Schur pass (GCC / Clang on x86 only; a build for AVX2 or for another
-// architecture compiles the one path it has).
+// Run-time AVX2 dispatch of the Schur pass (GCC / Clang on x86 only; other architectures compile the
+// portable path only). A build for AVX2 (-march=native) takes it too: Eigen's column kernel, the portable
+// path, is slower there (Window10's Schur pass 4.3 ms against 2.3 ms, bench/RESULTS.md).
 #if !defined(DYNAVIG_SOLVER_AVX2_DISPATCH)
-#if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__)) && !defined(__AVX2__)
+#if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__))
 #define DYNAVIG_SOLVER_AVX2_DISPATCH 1
 #else
 #define DYNAVIG_SOLVER_AVX2_DISPATCH 0
@@ -119,6 +120,7 @@ struct SolverSummary {
   double initial_cost = 0;
   double final_cost = 0;
   // Seconds per stage.
+  double time_analyze = 0;     // structure of the system and the back end's symbolic analysis
   double time_linearize = 0;   // residuals and Jacobians, H_pp, V, W
   double time_schur = 0;       // point elimination and the reduced system
   double time_factorize = 0;   // reduced-system Cholesky and solve
@@ -143,14 +145,14 @@ class Solver {
     const auto t_start = Clock::now();
     SolverSummary summary;
     summary.num_residual_blocks = problem.num_residual_blocks();
+    auto seconds_since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
     if (!build_structure(problem, options, summary)) {
       summary.termination = Termination::kInvalidProblem;
       return summary;
     }
+    summary.time_analyze = seconds_since(t_start);
     problem_ = &problem;
     options_ = options;
-
-    auto seconds_since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
 
     auto t0 = Clock::now();
     Scalar cost = evaluate(current_values_, true);
@@ -267,7 +269,13 @@ class Solver {
   // singular. S is the information (inverse covariance) of the free non-eliminated blocks.
   bool reduced_system(Problem<Scalar>& problem, const SolverOptions& options, MatrixX* S, VectorX* b) {
     if (!linearize_at_current(problem, options) || !eliminate_points(Scalar(0))) return false;
-    *S = S_.template selfadjointView<Eigen::Lower>();
+    if (sparse_pattern()) {
+      MatrixX lower = MatrixX::Zero(S_.rows(), S_.cols());
+      for (const PatternBlock& b : pattern_) lower.block(b.row, b.col, b.rows, b.cols) = S_.block(b.row, b.col, b.rows, b.cols);
+      *S = lower.template selfadjointView<Eigen::Lower>();
+    } else {
+      *S = S_.template selfadjointView<Eigen::Lower>();
+    }
     *b = -rhs_;
     return true;
   }
@@ -430,12 +438,21 @@ class Solver {
     // lower block triangle by row blocks: row block a is the t_a x (t_0 + ... + t_a) matrix of its blocks
     // S_ac (c <= a), column-major, so each block is contiguous and the pass's working set is the coupled
     // part of S only.
+    std::vector<int> coupled_rank(std::size_t(nb), -1);  // per block
+    for (int p = 0; p < points; ++p) {
+      for (int b : point_poses_[std::size_t(p)]) coupled_rank[std::size_t(b)] = 0;
+    }
     coupled_offsets_.clear();
-    for (const PointEntry& entry : point_entries_) coupled_offsets_.push_back(entry.offset);
-    std::sort(coupled_offsets_.begin(), coupled_offsets_.end());
-    coupled_offsets_.erase(std::unique(coupled_offsets_.begin(), coupled_offsets_.end()), coupled_offsets_.end());
-    for (PointEntry& entry : point_entries_) {
-      entry.rank = int(std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), entry.offset) - coupled_offsets_.begin());
+    for (int b : pose_blocks_) {  // in offset order
+      if (coupled_rank[std::size_t(b)] < 0) continue;
+      coupled_rank[std::size_t(b)] = int(coupled_offsets_.size());
+      coupled_offsets_.push_back(layout_.pose_offset[std::size_t(b)]);
+    }
+    for (int p = 0; p < points; ++p) {
+      const auto& poses = point_poses_[std::size_t(p)];
+      for (std::size_t a = 0; a < poses.size(); ++a) {
+        point_entries_[std::size_t(point_entry_begin_[p]) + a].rank = coupled_rank[std::size_t(poses[a])];
+      }
     }
     const std::size_t num_coupled = coupled_offsets_.size();
     coupled_sizes_.assign(num_coupled, 0);
@@ -446,7 +463,7 @@ class Solver {
       coupled_prefix_[r + 1] = coupled_prefix_[r] + coupled_sizes_[r];
       packed_row_begin_[r + 1] = packed_row_begin_[r] + std::size_t(coupled_sizes_[r]) * std::size_t(coupled_prefix_[r + 1]);
     }
-    packed_.assign(packed_row_begin_[num_coupled], Scalar(0));
+    packed_.resize(packed_row_begin_[num_coupled]);  // every block the pass reads is copied in first
     row_work_.assign(pose_blocks_.size(), 0.0);
     for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
       row_work_[r] = 1.0 + double(pose_residuals_[pose_blocks_[r]].size());
@@ -454,8 +471,12 @@ class Solver {
     }
 
     const int n = offset;
-    H_.setZero(n, n);
-    S_.setZero(n, n);
+    // No stage reads what an earlier solve of the same size left in H_ and S_: the dense back end's stages
+    // rewrite their whole lower triangles, the sparse ones' every block of the pattern they read.
+    if (H_.rows() != n) {
+      H_.setZero(n, n);
+      S_.setZero(n, n);
+    }
     g_pose_.setZero(n);
     rhs_.setZero(n);
     dx_pose_.setZero(n);
@@ -463,11 +484,12 @@ class Solver {
     jacobi_.setOnes(n);
     rhs_scaled_.setZero(n);
     Hdx_.setZero(n);
-    V_.assign(std::size_t(points) * 9, Scalar(0));
-    Vinv_.assign(std::size_t(points) * 9, Scalar(0));
-    g_points_.assign(std::size_t(points) * 3, Scalar(0));
-    dx_points_.assign(std::size_t(points) * 3, Scalar(0));
-    W_.assign(std::size_t(w_total), Scalar(0));
+    // Resized, not cleared: each stage writes its part for every point before any reads it.
+    V_.resize(std::size_t(points) * 9);
+    Vinv_.resize(std::size_t(points) * 9);
+    g_points_.resize(std::size_t(points) * 3);
+    dx_points_.resize(std::size_t(points) * 3);
+    W_.resize(std::size_t(w_total));
 
     // Values: the caller's memory, and a trial copy.
     current_values_.resize(nb);
@@ -497,7 +519,8 @@ class Solver {
 
   // The dense back end, factorising the free blocks that no point couples first (in offset order), then the
   // point-coupled ones: S is dense among the latter, often banded among the former (DenseSolver).
-  std::unique_ptr<DenseSolver<Scalar>> make_dense_solver(const Problem<Scalar>& problem, const SolverOptions& options) const {
+  std::unique_ptr<DenseSolver<Scalar>> make_dense_solver(const Problem<Scalar>& problem, const SolverOptions& options) {
+    analysed_type_ = LinearSolverType::kDense;  // no sparse analysis to reuse
     auto dense = std::make_unique<DenseSolver<Scalar>>(layout_.reduced_size, pool_.get(), options.num_threads);
     std::vector<int> order;
     for (int pass = 0; pass < 2; ++pass) {
@@ -518,6 +541,8 @@ class Solver {
   LinearSolverType make_linear_solver(const Problem<Scalar>& problem, const SolverOptions& options) {
     const int n = layout_.reduced_size;
     LinearSolverType type = options.linear_solver;
+    pattern_.clear();
+    pattern_row_begin_.assign(1, 0);
     if (type == LinearSolverType::kDense || (type == LinearSolverType::kAuto && n <= options.dense_max_size)) {
       linear_solver_ = make_dense_solver(problem, options);
       return LinearSolverType::kDense;
@@ -569,20 +594,65 @@ class Solver {
       type = LinearSolverType::kSupernodal;
 #endif
     }
+    record_pattern(offsets, sizes, lower);
+#ifndef DYNAVIG_HAVE_CHOLMOD
+    if (type == LinearSolverType::kCholmod) type = LinearSolverType::kSimplicial;
+#endif
+    // The symbolic analysis (ordering, structure of L) depends on S's block pattern only, which holds from
+    // one solve of a sliding window to the next unless its set of states changes: reused while it holds.
+    if (analysed_type_ == type && analysed_offsets_ == offsets && analysed_sizes_ == sizes && analysed_lower_ == lower) {
+      return type;
+    }
     if (type == LinearSolverType::kSupernodal) {
       linear_solver_ = std::make_unique<SupernodalSolver<Scalar>>(n, offsets, sizes, lower);
-      return type;
-    }
-    const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
+    } else {
+      const LowerPattern pattern = make_lower_pattern(n, offsets, sizes, lower);
 #ifdef DYNAVIG_HAVE_CHOLMOD
-    if (type == LinearSolverType::kCholmod) {
-      linear_solver_ = std::make_unique<CholmodSolver<Scalar>>(pattern);
-      return type;
-    }
+      if (type == LinearSolverType::kCholmod) linear_solver_ = std::make_unique<CholmodSolver<Scalar>>(pattern);
 #endif
-    linear_solver_ = std::make_unique<SimplicialSolver<Scalar>>(pattern);
-    return LinearSolverType::kSimplicial;
+      if (type == LinearSolverType::kSimplicial) linear_solver_ = std::make_unique<SimplicialSolver<Scalar>>(pattern);
+    }
+    analysed_type_ = type;
+    analysed_offsets_ = std::move(offsets);
+    analysed_sizes_ = std::move(sizes);
+    analysed_lower_ = std::move(lower);
+    return type;
   }
+
+  // pattern_ by row blocks from the per-column lists of make_linear_solver.
+  void record_pattern(const std::vector<int>& offsets, const std::vector<int>& sizes, const std::vector<std::vector<int>>& lower) {
+    const std::size_t num_pose = offsets.size();
+    std::vector<std::vector<int>> columns(num_pose);  // per row block: its column blocks, increasing
+    for (std::size_t c = 0; c < num_pose; ++c) {
+      for (int r : lower[c]) columns[std::size_t(r)].push_back(int(c));
+    }
+    pattern_row_begin_.assign(num_pose + 1, 0);
+    for (std::size_t r = 0; r < num_pose; ++r) {
+      const auto ra = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), offsets[r]);
+      const bool row_coupled = ra != coupled_offsets_.end() && *ra == offsets[r];
+      for (int c : columns[r]) {
+        PatternBlock b{offsets[r], offsets[std::size_t(c)], sizes[r], sizes[std::size_t(c)], kNotPacked};
+        const auto rc = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), b.col);
+        if (row_coupled && rc != coupled_offsets_.end() && *rc == b.col) {
+          b.packed = packed_row_begin_[std::size_t(ra - coupled_offsets_.begin())] +
+                     std::size_t(b.rows) * std::size_t(coupled_prefix_[std::size_t(rc - coupled_offsets_.begin())]);
+        }
+        pattern_.push_back(b);
+      }
+      pattern_row_begin_[r + 1] = int(pattern_.size());
+    }
+  }
+  // Calls fn(block) for the pattern blocks whose row offset lies in [lo, hi) (row-block boundaries).
+  template <typename Fn>
+  void for_each_pattern_block_in(int lo, int hi, const Fn& fn) const {
+    for (std::size_t r = 0; r + 1 < pattern_row_begin_.size(); ++r) {
+      const int first = pattern_row_begin_[r], last = pattern_row_begin_[r + 1];
+      if (first == last || pattern_[std::size_t(first)].row < lo) continue;
+      if (pattern_[std::size_t(first)].row >= hi) break;
+      for (int e = first; e < last; ++e) fn(pattern_[std::size_t(e)]);
+    }
+  }
+  bool sparse_pattern() const { return !pattern_.empty(); }
 
   // Cost at `values`, storing the residuals (and Jacobians) in the workspace.
   Scalar evaluate(const std::vector<Scalar*>& values, bool jacobians) {
@@ -617,10 +687,17 @@ class Solver {
     parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
-        for_each_pose_block_in(lo, hi, [&](int off, int size) {
-          H_.block(off, 0, size, off + size).setZero();
-          g_pose_.segment(off, size).setZero();
-        });
+        if (sparse_pattern()) {
+          for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
+            for (int j = 0; j < b.cols; ++j) std::fill_n(H_.data() + b.row + std::size_t(b.col + j) * std::size_t(n), b.rows, Scalar(0));
+          });
+          g_pose_.segment(lo, hi - lo).setZero();
+        } else {
+          for_each_pose_block_in(lo, hi, [&](int off, int size) {
+            H_.block(off, 0, size, off + size).setZero();
+            g_pose_.segment(off, size).setZero();
+          });
+        }
         for (int g = 0; g < problem_->num_groups(); ++g) {
           problem_->group(g).add_pose_rows(lo, hi, layout_, group_storage(g), H_.data(), n, g_pose_.data());
         }
@@ -683,16 +760,39 @@ class Solver {
     parallel_for_chunks(pool_.get(), options_.num_threads, parts, 1, [&](int begin, int end) {
       for (int part = begin; part < end; ++part) {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
-        // S = H + lambda D on the lower triangle of rows [lo, hi), one contiguous segment per column.
-        for (int j = 0; j < hi; ++j) {
-          const int first = std::max(lo, j);
-          std::copy(H_.data() + first + std::size_t(j) * ld, H_.data() + hi + std::size_t(j) * ld, S_.data() + first + std::size_t(j) * ld);
-        }
-        for (int i = lo; i < hi; ++i) S_(i, i) += lambda * diag_pose_(i);
         rhs_.segment(lo, hi - lo) = -g_pose_.segment(lo, hi - lo);
-        copy_packed(lo, hi, ld, true);
-        schur_points(lo, hi);
-        copy_packed(lo, hi, ld, false);
+        if (sparse_pattern()) {
+          // H + lambda D of the pattern's blocks in rows [lo, hi), into packed_ for the blocks the pass updates,
+          // into S for the others; the rest of S stays zero from build_structure.
+          for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
+            Scalar* dst = b.packed != kNotPacked ? packed_.data() + b.packed : S_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
+            const std::size_t dst_ld = b.packed != kNotPacked ? std::size_t(b.rows) : std::size_t(ld);
+            for (int j = 0; j < b.cols; ++j) {
+              std::copy_n(H_.data() + b.row + std::size_t(b.col + j) * std::size_t(ld), b.rows, dst + std::size_t(j) * dst_ld);
+            }
+            if (b.row == b.col) {
+              for (int i = 0; i < b.rows; ++i) dst[std::size_t(i) * (dst_ld + 1)] += lambda * diag_pose_(b.row + i);
+            }
+          });
+          schur_points(lo, hi);
+          for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
+            if (b.packed == kNotPacked) return;
+            for (int j = 0; j < b.cols; ++j) {
+              std::copy_n(packed_.data() + b.packed + std::size_t(j) * std::size_t(b.rows), b.rows,
+                          S_.data() + b.row + std::size_t(b.col + j) * std::size_t(ld));
+            }
+          });
+        } else {
+          // S = H + lambda D on the lower triangle of rows [lo, hi), one contiguous segment per column.
+          for (int j = 0; j < hi; ++j) {
+            const int first = std::max(lo, j);
+            std::copy(H_.data() + first + std::size_t(j) * ld, H_.data() + hi + std::size_t(j) * ld, S_.data() + first + std::size_t(j) * ld);
+          }
+          for (int i = lo; i < hi; ++i) S_(i, i) += lambda * diag_pose_(i);
+          copy_packed(lo, hi, ld, true);
+          schur_points(lo, hi);
+          copy_packed(lo, hi, ld, false);
+        }
       }
     });
     return true;
@@ -735,8 +835,16 @@ class Solver {
       const Scalar d = S_(i, i);
       jacobi_(i) = d > Scalar(0) && std::isfinite(double(d)) ? Scalar(1) / std::sqrt(d) : Scalar(1);
     }
-    for (int j = 0; j < n; ++j) {
-      for (int i = j; i < n; ++i) S_(i, j) *= jacobi_(i) * jacobi_(j);
+    if (sparse_pattern()) {
+      for (const PatternBlock& b : pattern_) {
+        for (int j = 0; j < b.cols; ++j) {
+          for (int i = 0; i < b.rows; ++i) S_(b.row + i, b.col + j) *= jacobi_(b.row + i) * jacobi_(b.col + j);
+        }
+      }
+    } else {
+      for (int j = 0; j < n; ++j) {
+        for (int i = j; i < n; ++i) S_(i, j) *= jacobi_(i) * jacobi_(j);
+      }
     }
     rhs_scaled_ = jacobi_.cwiseProduct(rhs_);
     if (!linear_solver_->solve(S_, rhs_scaled_, dx_pose_)) return false;
@@ -1046,7 +1154,11 @@ class Solver {
   Scalar model_decrease() {
     Scalar linear(0), quadratic(0);
     if (n_pose() > 0) {
-      Hdx_.noalias() = H_.template selfadjointView<Eigen::Lower>() * dx_pose_;
+      if (sparse_pattern()) {
+        multiply_pattern(H_, dx_pose_, Hdx_);
+      } else {
+        Hdx_.noalias() = H_.template selfadjointView<Eigen::Lower>() * dx_pose_;
+      }
       linear = g_pose_.dot(dx_pose_);
       quadratic = dx_pose_.dot(Hdx_);
     }
@@ -1055,6 +1167,25 @@ class Solver {
       quadratic += chunk[1];
     }
     return -(linear + Scalar(0.5) * quadratic);
+  }
+
+  // y = A x for the symmetric A whose lower blocks in pattern_ are A's (the upper part of its diagonal
+  // blocks is stale, as in H_).
+  void multiply_pattern(const MatrixX& A, const VectorX& x, VectorX& y) const {
+    y.setZero(x.size());
+    for (const PatternBlock& b : pattern_) {
+      for (int j = 0; j < b.cols; ++j) {
+        const int col = b.col + j;
+        const bool diagonal = b.row == b.col;
+        Scalar transposed(0);
+        for (int i = diagonal ? j + 1 : 0; i < b.rows; ++i) {
+          const Scalar a = A(b.row + i, col);
+          y(b.row + i) += a * x(col);
+          transposed += a * x(b.row + i);
+        }
+        y(col) += transposed + (diagonal ? A(col, col) * x(col) : Scalar(0));
+      }
+    }
   }
 
   bool in_system(int b) const { return layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0; }
@@ -1100,6 +1231,17 @@ class Solver {
   std::vector<std::size_t> packed_row_begin_;
   std::vector<Scalar> packed_;  // the coupled lower blocks of S during the Schur pass (build_structure)
   int uniform_tangent_ = 0;
+  // The lower blocks of S's block pattern (couplings by a residual or a shared point; H's pattern is a part
+  // of it) by row block, then column, with the row block of rank r at [pattern_row_begin_[r], [r + 1]).
+  // With a sparse back end the stages touch these blocks of H_ and S_ only; empty with the dense one, which
+  // factorises S_ in place and so works on the whole lower triangle.
+  static constexpr std::size_t kNotPacked = std::size_t(-1);
+  struct PatternBlock {
+    int row, col, rows, cols;  // offsets and sizes
+    std::size_t packed;        // where the Schur pass accumulates it in packed_ (kNotPacked: no point couples it)
+  };
+  std::vector<PatternBlock> pattern_;
+  std::vector<int> pattern_row_begin_;
 
   // S_: only its lower triangle is S (every back end and reduced_system read that); the strict upper triangle
   // of its diagonal blocks is scratch (the AVX2 kernel's chunks straddle the diagonal, the envelope Cholesky
@@ -1115,6 +1257,10 @@ class Solver {
   VectorX Hdx_;
   std::vector<std::array<Scalar, 2>> model_points_;  // per chunk of points: linear and quadratic model terms
   std::unique_ptr<ReducedSystemSolver<Scalar>> linear_solver_;
+  // The pattern linear_solver_ was analysed for (analysed_type_ kDense: none).
+  LinearSolverType analysed_type_ = LinearSolverType::kDense;
+  std::vector<int> analysed_offsets_, analysed_sizes_;
+  std::vector<std::vector<int>> analysed_lower_;
   std::unique_ptr<ThreadPool> pool_;
 };
 

@@ -313,7 +313,9 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
       D.template triangularView<Eigen::Lower>().adjoint().template solveInPlace<Eigen::OnTheRight>(B);
       const int m = s.rows - s.cols;
       Eigen::Map<MatrixX> U(update_storage_.data(), m, m);
-      U.noalias() = B * B.transpose();  // the whole square: one GEMM, no scratch to zero
+      // Its lower triangle only (the scatter's blocks are on or below U's block diagonal, and the upper part of a
+      // diagonal block lands in the upper part of a diagonal panel block, which nothing reads).
+      U.template triangularView<Eigen::Lower>() = B * B.transpose();
       for (std::size_t u = update_begin_[k]; u < update_begin_[k + 1]; ++u) {
         const BlockOp& op = updates_[u];
         PanelMap(panels_.data() + op.dst, op.rows, op.cols, Eigen::OuterStride<>(op.dst_ld)) -=
