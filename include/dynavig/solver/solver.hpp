@@ -1112,7 +1112,6 @@ class Solver {
   // g_p . dx_p and dx_p^T V dx_p + 2 dx^T W dx_p (undamped V), summed in point order.
   template <int T>
   void back_substitute_sized() {
-    using BlockW = Eigen::Matrix<Scalar, T, 3>;
     model_points_.assign(std::size_t(std::max(1, (num_points_ + kChunk - 1) / kChunk)), {Scalar(0), Scalar(0)});
     parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
       Scalar linear(0), quadratic(0);
@@ -1121,8 +1120,17 @@ class Solver {
         Vector3 coupling = Vector3::Zero();
         for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
           const PointEntry& entry = point_entries_[std::size_t(e)];
-          Eigen::Map<const BlockW> W(W_.data() + entry.slot, entry.tangent, 3);
-          coupling.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
+          if constexpr (T != Eigen::Dynamic) {
+            add_coupling<T>(entry, coupling);
+          } else {
+            switch (entry.tangent) {  // fixed sizes for the project's blocks, as in the Schur pass
+              case 1: add_coupling<1>(entry, coupling); break;
+              case 4: add_coupling<4>(entry, coupling); break;
+              case 6: add_coupling<6>(entry, coupling); break;
+              case 9: add_coupling<9>(entry, coupling); break;
+              default: add_coupling<Eigen::Dynamic>(entry, coupling); break;
+            }
+          }
         }
         Eigen::Map<Vector3> dx(dx_points_.data() + 3 * std::size_t(p));
         dx.noalias() = -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * (gp + coupling);
@@ -1131,6 +1139,13 @@ class Solver {
       }
       model_points_[std::size_t(begin / kChunk)] = {linear, quadratic};
     });
+  }
+
+  // coupling += W^T dx of one of a point's poses (T rows, or entry.tangent when Eigen::Dynamic).
+  template <int T>
+  EIGEN_ALWAYS_INLINE void add_coupling(const PointEntry& entry, Vector3& coupling) const {
+    const Eigen::Map<const Eigen::Matrix<Scalar, T, 3>> W(W_.data() + entry.slot, entry.tangent, 3);
+    coupling.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
   }
 
   double step_norm() const {
