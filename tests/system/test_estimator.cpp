@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "estimator_scene.hpp"
 
@@ -53,6 +54,22 @@ double yaw_error_after(const test::Scene& scene, const std::vector<system::Frame
   return worst;
 }
 
+// The heading's standard deviation (deg) of an ideal fusion of the horizontal fixes up to time t with the path's
+// shape between them, which vision and the IMU give far more precisely than the fixes (the gyro's noise moves the
+// heading by ~0.01 deg in 10 s): the fixes fit the shape by a shift and a rotation about their centroid, and the
+// rotation's information is sum |p_i - centroid|^2 / sigma_h^2 (shift and rotation decouple about the centroid).
+double ideal_heading_sigma_deg(const test::Scene& scene, double sigma_h, double t) {
+  std::vector<Eigen::Vector2d> fixes;
+  for (const auto& f : scene.frames) {
+    if (f.gnss && f.t <= t + 1e-9) fixes.push_back(scene.truth[std::size_t(f.frame)].translation().head<2>());
+  }
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  for (const auto& p : fixes) centroid += p / double(fixes.size());
+  double spread = 0;
+  for (const auto& p : fixes) spread += (p - centroid).squaredNorm();
+  return sigma_h / std::sqrt(spread) * 180.0 / M_PI;
+}
+
 }  // namespace
 
 TEST_CASE("estimator: fused, VIO and IMU + GNSS on the urban trajectory") {
@@ -79,10 +96,15 @@ TEST_CASE("estimator: fused, VIO and IMU + GNSS on the urban trajectory") {
   CHECK(ef.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
   CHECK(ef.ate < ei.ate);
   CHECK(ef.ate < ev.ate);
-  // Once the heading has converged (10 s: four more fixes after the initial fit) it stays within 1 deg (vision sees the body-frame direction of travel).
-  // Not derived, and it holds for this seed only: scene seeds 2-8 give 0.89-1.79 deg, clang's rounding 1.40 deg
-  // here (README "Sanitizers and fuzzing"); a bound from the heading's observability is owed.
-  CHECK(yaw_error_after(scene, fused, 10.0) < 1.0);
+  // From 10 s on (11 fixes over ~95 m of road) the heading stays within 3 sigma of the ideal fusion's
+  // at 10 s (0.86 deg here; later frames have more fixes, so a smaller sigma). Measured 0.67 deg (GCC Release).
+  // The bound is met for this seed only: scene seeds 2-8 (the same path, other noise) give 0.89-1.79 deg and
+  // clang -O1 1.40 deg for this one, so the estimator keeps less of the older fixes' heading information than an
+  // ideal fusion (its window spans 1 s, ten frames: the fixes reach it through the marginalisation prior).
+  const double settle = 10.0;
+  const double yaw_bound = 3.0 * ideal_heading_sigma_deg(scene, spec.gnss_sigma.x(), scene.frames.front().t + settle);
+  MESSAGE("yaw bound after ", settle, " s: ", yaw_bound, " deg");
+  CHECK(yaw_error_after(scene, fused, settle) < yaw_bound);
 }
 
 TEST_CASE("estimator: precise GNSS gives centimetre-level poses") {
