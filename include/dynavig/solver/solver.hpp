@@ -763,7 +763,7 @@ class Solver {
         rhs_.segment(lo, hi - lo) = -g_pose_.segment(lo, hi - lo);
         if (sparse_pattern()) {
           // H + lambda D of the pattern's blocks in rows [lo, hi), into packed_ for the blocks the pass updates,
-          // into S for the others; the rest of S stays zero from build_structure.
+          // into S for the others; nothing reads S outside the pattern (reduced_system copies the pattern out).
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
             Scalar* dst = b.packed != kNotPacked ? packed_.data() + b.packed : S_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
             const std::size_t dst_ld = b.packed != kNotPacked ? std::size_t(b.rows) : std::size_t(ld);
