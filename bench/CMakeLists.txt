@@ -34,9 +34,12 @@ endif()
 if(DYNAVIG_HAVE_OPENCV)
   dynavig_add_benchmark(dynavig-bench-frontend SOURCES bench_frontend.cpp LIBS dynavig::vision benchmark::benchmark_main)
 endif()
-# dynavig-bench-replay: the whole pipeline (front-end + estimator threads, outputs) on the simulated default.
-if(DYNAVIG_HAVE_OPENCV)
+# dynavig-bench-replay: the whole pipeline (front-end + estimator threads, outputs) on the simulated default, by
+# running the dynavig-sim and dynavig-replay binaries.
+if(TARGET dynavig-replay AND TARGET dynavig-sim)
   find_package(nlohmann_json 3 REQUIRED)
-  dynavig_add_benchmark(dynavig-bench-replay SOURCES bench_replay.cpp
-                        LIBS dynavig::vision nlohmann_json::nlohmann_json benchmark::benchmark_main)
+  dynavig_add_benchmark(dynavig-bench-replay SOURCES bench_replay.cpp LIBS nlohmann_json::nlohmann_json benchmark::benchmark_main)
+  target_compile_definitions(dynavig-bench-replay PRIVATE DYNAVIG_SIM_BIN="$<TARGET_FILE:dynavig-sim>"
+                                                          DYNAVIG_REPLAY_BIN="$<TARGET_FILE:dynavig-replay>")
+  add_dependencies(dynavig-bench-replay dynavig-sim dynavig-replay)
 endif()

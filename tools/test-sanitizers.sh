@@ -2,10 +2,11 @@
 # The whole test suite again, built with AddressSanitizer + UndefinedBehaviorSanitizer, into
 # build-asan/ (or $DYNAVIG_ASAN_BUILD_DIR). Any finding aborts its test (-fno-sanitize-recover=all), so a
 # green run means zero findings. -O1 keeps ASan's stack traces exact and the suite fast enough; NDEBUG is
-# left undefined so Eigen's and the standard library's assertions run too. GCC by default; DYNAVIG_ASAN_CXX=clang++
-# builds with clang (as the fuzzers are) and line tables only (-gline-tables-only: file:line in every report),
-# faster and in less than half GCC's memory, but one test fails there on its numbers (README "Sanitizers and
-# fuzzing").
+# left undefined so Eigen's and the standard library's assertions run too. Clang by default, as the fuzzers are,
+# with line tables only (-gline-tables-only: file:line in every report): measured 2026-12-20, the build took
+# 33 CPU-minutes (its largest translation unit, test_system, 5 min and 4.8 GB); GCC with -g took more than
+# 35 min and 14.7 GB for test_system alone, too much for the CI's 90 minutes. DYNAVIG_ASAN_CXX=g++ builds with
+# GCC and -g.
 # Not run here, with the reason:
 #   firmware_profile_*  a compile of the core with -fno-exceptions -fno-rtti (flags of its own), no sanitizer
 #   aarch64_*           cross-built and run under qemu-aarch64, which cannot host ASan's shadow memory
@@ -15,7 +16,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build_dir=${DYNAVIG_ASAN_BUILD_DIR:-$root/build-asan}
 jobs=${DYNAVIG_JOBS:-$(nproc)}
 "$root/tools/setup.sh" all
-cxx=${DYNAVIG_ASAN_CXX:-g++}
+cxx=${DYNAVIG_ASAN_CXX:-clang++}
 debug=-g
 if [[ $($cxx --version) == *clang* ]]; then debug=-gline-tables-only; fi
 flags="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"

@@ -25,8 +25,12 @@ struct AnyField {
   template <typename T>
   operator T() const;
 };
+// Fewer initialisers than members is the point of the probe, in an unevaluated context; clang warns anyway.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmissing-field-initializers"
 template <typename T, typename... A>
 auto braces(int) -> decltype(T{std::declval<A>()...}, std::true_type{});
+#pragma GCC diagnostic pop
 template <typename T, typename...>
 std::false_type braces(...);
 template <typename T, typename... A>
