@@ -58,21 +58,20 @@ void replay(benchmark::State& state, const std::string& mode) {
       state.SkipWithError(error.c_str());
       return;
     }
-    state.PauseTiming();
     std::ifstream in(out + "/metrics.json");
     const auto m = nlohmann::json::parse(in, nullptr, false);
-    state.ResumeTiming();
-    if (m.is_discarded() || !m.contains("wall_s") || !m.contains("timing_ms") || !m.contains("frames")) {
-      state.SkipWithError((out + "/metrics.json: unreadable or without wall_s / timing_ms").c_str());
+    if (m.is_discarded() || !m.contains("wall_s") || !m.contains("real_time_factor") || !m.contains("timing_ms") ||
+        !m.contains("frames")) {
+      state.SkipWithError((out + "/metrics.json: unreadable or without wall_s / real_time_factor / timing_ms / frames").c_str());
       return;
     }
     const double w = m["wall_s"].get<double>();
-    wall += w, duration += m["real_time_factor"].get<double>() * w;
+    wall += w, duration = m["real_time_factor"].get<double>() * w;  // the sequence's duration
     frontend += m["timing_ms"]["frontend"].get<double>(), backend += m["timing_ms"]["backend_keyframe"].get<double>();
     frames = m["frames"].get<double>();
     ++runs;
   }
-  state.counters["real_time_factor"] = duration / wall;
+  state.counters["real_time_factor"] = duration * runs / wall;
   state.counters["ms_per_frame"] = 1e3 * wall / (runs * frames);
   state.counters["frontend_ms"] = frontend / runs;
   state.counters["backend_keyframe_ms"] = backend / runs;
