@@ -115,6 +115,41 @@ TEST_CASE("estimator: fused, VIO and IMU + GNSS on the urban trajectory") {
                                      << " deg, beyond 3 sigma of an ideal fusion of the fixes (" << yaw_goal << " deg)");
 }
 
+TEST_CASE("estimator: a keyframe every 0.5 s, scene seeds 1-8") {
+  // The front-end's default keyframe spacing (keyframe_max_interval 0.5 s): the window of 10 spans 4.5 s and holds
+  // 5 fixes, whose mean has a 3-D RMS error of 1.22 / sqrt(5) = 0.55 m; the window, which also keeps the earlier
+  // fixes in its prior, must do better in mean square over the seeds (one run's ATE is one draw of a slowly varying
+  // error: seed 4 gave 0.46 m with GCC Release, 0.61 m with clang -O1). Each run must stay within the fixes' own
+  // 1.22 m: seed 2 diverged here (RMS 28 m) while the new keyframe's views that disagreed with its IMU prediction by
+  // 5 px were removed before its solve (the near views, which correct the prediction) and a solve stopped by the
+  // iteration limit removed outliers. Measured: RMS over the seeds 0.32 m (GCC Release), 0.37 m (clang -O1 ASan);
+  // yaw after 10 s 0.12-0.51 and 0.25-0.51 deg.
+  double sum_squared_ate = 0;
+  const unsigned seeds = 8;
+  for (unsigned seed = 1; seed <= seeds; ++seed) {
+    CAPTURE(seed);
+    test::SceneSpec spec;
+    spec.seed = seed;
+    test::Scene scene = test::make_scene(spec);
+    for (auto& f : scene.frames) f.keyframe = f.frame % 5 == 0 || f.gnss.has_value();
+    system::EstimatorStats stats;
+    const auto est = test::run(scene, test::options_for(scene, spec), &stats);
+    check_outputs(scene, est);
+    const Errors e = errors(scene, est);
+    const double yaw = yaw_error_after(scene, est, 10.0);
+    MESSAGE("seed ", seed, ": ATE ", e.ate, " m, largest yaw error after 10 s ", yaw, " deg, ", stats.removed_outliers,
+            " observations removed as outliers, ", stats.failed_solves, " failed solves");
+    CHECK(e.estimated == int(scene.frames.size()));
+    CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
+    sum_squared_ate += e.ate * e.ate;
+    // Within 3 sigma of an ideal fusion of the fixes up to 10 s with the path's shape (0.86 deg).
+    CHECK(yaw < 3.0 * ideal_heading_sigma_deg(scene, spec.gnss_sigma.x(), scene.frames.front().t + 10.0));
+  }
+  const double rms_ate = std::sqrt(sum_squared_ate / seeds);
+  MESSAGE("ATE, RMS over the seeds: ", rms_ate, " m");
+  CHECK(rms_ate < std::sqrt(test::SceneSpec().gnss_sigma.squaredNorm() / 5.0));
+}
+
 TEST_CASE("estimator: precise GNSS gives centimetre-level poses") {
   // With 5 cm fixes the window's error is set by the fixes averaged over the window's memory; 0.10 m is
   // two fix sigmas (3-D RMS 0.12 m), reached after the initial heading converges.

@@ -48,6 +48,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -583,7 +584,11 @@ class Estimator {
     if (tracker_) tracker_->add_keyframe(f.frame, f.t, window_.back()->pose.data(), f.objects);
     if (!options_.use_imu) align_newest();
     triangulate_new();
-    remove_outliers();  // new views of known points that do not fit (behind the camera, moved) stay out
+    // New views of known points behind the camera or beyond the depth range stay out. Not a pixel test: the
+    // prediction is off by its velocity error times the keyframe interval (0.3 m after 0.5 s at 0.6 m/s, 40 px
+    // on a point 5 m away), and removing the near views that disagree with it removed exactly those that
+    // correct it (seed 2 of test_estimator's scene with a keyframe every 0.5 s diverged to RMS 28 m so).
+    remove_outliers(int(window_.size()) - 1, std::numeric_limits<double>::infinity());
     optimize();
     if (window_.back()->gnss) took_fix(*window_.back());
     if (int(window_.size()) > options_.window_size) marginalize_oldest();
@@ -715,10 +720,11 @@ class Estimator {
     return out;
   }
 
-  bool reprojects(const Eigen::Vector3d& P_N, const Keyframe& kf, const Eigen::Vector2d& pixel) const {
+  // Is P_N in keyframe kf's depth range and within max_pixels of its observation there?
+  bool reprojects(const Eigen::Vector3d& P_N, const Keyframe& kf, const Eigen::Vector2d& pixel, double max_pixels) const {
     const Eigen::Vector3d P_C = (pose_of(kf) * options_.T_BC).inverse() * P_N;
     if (!(P_C.z() > options_.min_depth) || !(P_C.z() < options_.max_depth)) return false;
-    return (options_.camera.project(P_C) - pixel).norm() <= options_.outlier_pixels;
+    return (options_.camera.project(P_C) - pixel).norm() <= max_pixels;
   }
 
   void triangulate_new() {
@@ -738,7 +744,7 @@ class Estimator {
       Eigen::Vector3d P;
       if (camera::triangulate<double>(T_NC, xy, &P, topt) != camera::TriangulationStatus::kOk) continue;
       bool consistent = true;
-      for (const auto& [k, pixel] : obs) consistent = consistent && reprojects(P, *window_[k], pixel);
+      for (const auto& [k, pixel] : obs) consistent = consistent && reprojects(P, *window_[k], pixel, options_.outlier_pixels);
       if (!consistent) continue;
       Landmark& l = landmarks_[id];
       l.P = {P.x(), P.y(), P.z()};
@@ -836,25 +842,33 @@ class Estimator {
       tracker_->update();
       take_object_points();
     }
-    remove_outliers();
+    // A solve stopped by the iteration limit is not at its optimum, so its residuals do not tell outliers from
+    // views it has not fitted yet: removing them then made a slow first solve after the initialisation (seed 2 of
+    // test_estimator's scene with a keyframe every 0.5 s) drop 355 good observations and diverge (RMS 28 m).
+    // Huber bounds the outliers' pull until a solve converges.
+    if (summary.termination != solver::Termination::kMaxIterations) remove_outliers(0, options_.outlier_pixels);
     latest_ = state_of(*window_.back());
     stats_.last_solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   }
 
-  // Drops observations that no longer reproject within outlier_pixels (moving points the front-end took
-  // for static, bad tracks); a point left with fewer than two observations is dropped too.
-  void remove_outliers() {
+  // Drops the observations of keyframes `first`... that do not reproject within max_pixels (moving points the
+  // front-end took for static, bad tracks) or fall outside the depth range; a point left with no observation is
+  // dropped too.
+  void remove_outliers(int first, double max_pixels) {
     std::unordered_map<std::int64_t, int> count;
-    for (auto& kf : window_) {
-      auto& fs = kf->features;
-      const auto end = std::remove_if(fs.begin(), fs.end(), [&](const FeatureMeasurement& f) {
-        auto it = landmarks_.find(f.id);
-        if (it == landmarks_.end() || !it->second.triangulated) return false;
-        const bool bad = !reprojects(Eigen::Map<const Eigen::Vector3d>(it->second.P.data()), *kf, f.pixel);
-        stats_.removed_outliers += bad;
-        return bad;
-      });
-      fs.erase(end, fs.end());
+    for (int k = 0; k < int(window_.size()); ++k) {
+      const Keyframe& kf = *window_[k];
+      auto& fs = window_[k]->features;
+      if (k >= first) {
+        fs.erase(std::remove_if(fs.begin(), fs.end(), [&](const FeatureMeasurement& f) {
+                   auto it = landmarks_.find(f.id);
+                   if (it == landmarks_.end() || !it->second.triangulated) return false;
+                   const bool bad = !reprojects(Eigen::Map<const Eigen::Vector3d>(it->second.P.data()), kf, f.pixel, max_pixels);
+                   stats_.removed_outliers += bad;
+                   return bad;
+                 }),
+                 fs.end());
+      }
       for (const auto& f : fs) ++count[f.id];
     }
     int points = 0, observations = 0;
