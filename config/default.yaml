@@ -69,6 +69,8 @@ estimator:
   init_sigma_accel_bias: 0.1
   # frames kept while waiting to initialise; older ones are reported as skipped; >= 1
   max_buffered_frames: 600
+  # map points join the marginalisation prior once the newest yaw sigma is below this, rad (0: never); >= 0
+  marginalize_points_yaw_sigma: 0.0175
   # objects in the ego's solve (true) or solved after it with the ego poses held (false)
   joint_objects: false
   # GNSS gate: a fix is taken when its innovation's chi-square (3 dof) against the fix noise plus the

@@ -104,26 +104,24 @@ TEST_CASE("estimator: fused, VIO and IMU + GNSS on the urban trajectory") {
   MESSAGE("largest yaw error after ", settle, " s: fused ", yaw_fused, " deg, VIO ", yaw_vio, " deg, IMU + GNSS ", yaw_ins, " deg");
   CHECK(yaw_fused < yaw_vio);
   CHECK(yaw_fused < yaw_ins);
-  // The goal, not met (issue 8): within 3 sigma of an ideal fusion of the fixes up to 10 s with the path's shape
-  // (0.86 deg here; later frames have more fixes, so a smaller sigma). Measured: 0.67 deg for this seed with GCC
-  // Release, 1.40 with clang -O1, 0.89-1.79 for scene seeds 2-8 (the same path, other noise). The estimator drops the
-  // oldest keyframe's feature observations when it marginalises it, so the vision that ties the heading to the
-  // path's shape lasts one window (ten keyframes, 1 s here): with a window of 30 the same runs give 0.37, 0.91 and
-  // 0.90 deg for seeds 1-3 (0.67, 1.79, 1.34 with 10).
+  // Within 3 sigma of an ideal fusion of the fixes up to 10 s with the path's shape (0.86 deg here; later frames have
+  // more fixes, so a smaller sigma). Met since the oldest keyframe's points go into the marginalisation prior once
+  // the heading is known (EstimatorOptions::marginalize_points_yaw_sigma): 0.19 deg for this seed with GCC Release,
+  // 0.33 with clang -O1 (0.67 and 1.40 when the oldest keyframe's views were always dropped, which made the vision
+  // that ties the heading to the path's shape last one window, 1 s here); seeds 1-8 in a probe: 0.08-0.41 deg.
   const double yaw_goal = 3.0 * ideal_heading_sigma_deg(scene, spec.gnss_sigma.x(), scene.frames.front().t + settle);
-  WARN_MESSAGE(yaw_fused < yaw_goal, "largest yaw error after " << settle << " s " << yaw_fused
-                                     << " deg, beyond 3 sigma of an ideal fusion of the fixes (" << yaw_goal << " deg)");
+  CHECK(yaw_fused < yaw_goal);
 }
 
 TEST_CASE("estimator: a keyframe every 0.5 s, scene seeds 1-8") {
   // The front-end's default keyframe spacing (keyframe_max_interval 0.5 s): the window of 10 spans 4.5 s and holds
   // 5 fixes, whose mean has a 3-D RMS error of 1.22 / sqrt(5) = 0.55 m; the window, which also keeps the earlier
   // fixes in its prior, must do better in mean square over the seeds (one run's ATE is one draw of a slowly varying
-  // error: seed 4 gave 0.46 m with GCC Release, 0.61 m with clang -O1). Each run must stay within the fixes' own
-  // 1.22 m: seed 2 diverged here (RMS 28 m) while the new keyframe's views that disagreed with its IMU prediction by
-  // 5 px were removed before its solve (the near views, which correct the prediction) and a solve stopped by the
-  // iteration limit removed outliers. Measured: RMS over the seeds 0.32 m (GCC Release), 0.37 m (clang -O1 ASan);
-  // yaw after 10 s 0.12-0.51 and 0.25-0.51 deg.
+  // error: seed 4 gave 0.46 m with GCC Release, 0.61 m with clang -O1, before the points were marginalised). Each
+  // run must stay within the fixes' own 1.22 m: seed 2 diverged here (RMS 28 m) while the new keyframe's views
+  // that disagreed with its IMU prediction by 5 px were removed before its solve (the near views, which correct the
+  // prediction) and a solve stopped by the iteration limit removed outliers. Measured: RMS over the seeds 0.31 m
+  // (GCC Release), 0.35 m (clang -O1 ASan); yaw after 10 s 0.11-0.24 and 0.13-0.23 deg.
   double sum_squared_ate = 0;
   const unsigned seeds = 8;
   for (unsigned seed = 1; seed <= seeds; ++seed) {

@@ -158,6 +158,8 @@ void visit_config(V& v, EstimatorOptions& o) {
           "prior standard deviation of the first accelerometer bias, m/s^2");
   v.value("max_buffered_frames", o.max_buffered_frames, at_least(1),
           "frames kept while waiting to initialise; older ones are reported as skipped");
+  v.value("marginalize_points_yaw_sigma", o.marginalize_points_yaw_sigma, non_negative(),
+          "map points join the marginalisation prior once the newest yaw sigma is below this, rad (0: never)");
   v.value("joint_objects", o.joint_objects, any_value(),
           "objects in the ego's solve (true) or solved after it with the ego poses held (false)");
   v.value("gnss_gate_chi2", o.gnss_gate_chi2, non_negative(),

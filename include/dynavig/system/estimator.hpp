@@ -18,10 +18,15 @@
 // initialisation, so both modes start alike.
 //
 // Marginalisation: the oldest keyframe's states go into the prior with the factors on them (IMU, GNSS, the
-// previous prior); its feature observations are dropped, not marginalised. Marginalising them would tie the
-// prior to every point the keyframe sees (VINS-Mono marginalises those points and then re-creates them from
-// their later observations, counting those twice); dropping loses one keyframe's view of points that later
-// keyframes still see, and keeps the prior consistent and small (15 dims per neighbouring state).
+// previous prior) and, once the heading is known (EstimatorOptions::marginalize_points_yaw_sigma), with the map
+// points it sees, each with all its observations in the window (the points a keyframe "hosts", as Basalt and DSO
+// marginalise them): the prior then holds what vision said about the keyframes' relative poses, which ties the
+// heading to the path's shape beyond one window. Those observations leave the window with the point; a feature
+// still tracked later starts a new point from its later views, so no observation counts twice (VINS-Mono keeps the
+// later ones in the window as well). Before that the oldest keyframe's views are dropped, which is consistent
+// (information lost, none invented): a dense prior linearised while the heading is still degrees off resists its
+// correction (its rigid-rotation null space is exact to first order only), which cost test_estimator's scene up to
+// 0.4 m of ATE (bench/RESULTS.md, "Estimator accuracy").
 
 // Objects (optional, system/object_tracker.hpp): with ObjectTrackerOptions given, every keyframe's object
 // observations go to an ObjectTracker, solved after the ego with the ego poses held (or, with
@@ -104,6 +109,10 @@ struct EstimatorOptions {
   double init_sigma_roll_pitch = 0.005, init_sigma_yaw = 0.005, init_sigma_velocity = 0.05;  // minima
   double init_sigma_gyro_bias = 0.005, init_sigma_accel_bias = 0.1;
   int max_buffered_frames = 600;
+  // The map points go into the marginalisation prior (see "Marginalisation" above) from the first marginalisation
+  // at which the newest keyframe's yaw sigma in the window is below this, rad (1 deg; at 0.5 deg test_estimator's
+  // scene did worse). 0: never (the oldest keyframe's views are always dropped).
+  double marginalize_points_yaw_sigma = 0.0175;
   // Objects in the ego's solve (the paper's joint estimation) or solved after it with the ego poses held.
   // Held by default: objects initialised from the prior height carry metre-level depth errors that, joint,
   // pull the ego (on dynavig-sim urban, with a keyframe every frame, the joint camera ATE was 0.099 m
@@ -752,8 +761,9 @@ class Estimator {
     }
   }
 
-  // Adds the window's states and factors to `problem`. With `only_oldest`, only the non-visual factors that
-  // touch the oldest keyframe (for its marginalisation).
+  // Adds the window's states and factors to `problem`. With `only_oldest`, only the factors the oldest
+  // keyframe's marginalisation takes: those on its states and, once marginalize_points_, the points it sees with
+  // all their observations.
   void build(solver::Problem<double>& problem, bool only_oldest) {
     const int K = int(window_.size());
     for (auto& kf : window_) {
@@ -787,15 +797,20 @@ class Estimator {
       const auto& g = *window_[k]->gnss;
       problem.add_residual(GnssResidual(gnss::GnssFactor<double>::from_sigmas(g.p_N, g.sigma)), {pose_id(k), sb_id(k)});
     }
-    if (only_oldest) return;
+    if (only_oldest && !marginalize_points_) return;
     // Points seen at least twice in the window (a single view leaves the depth free).
     std::unordered_map<std::int64_t, int> views;
     for (const auto& kf : window_) {
       for (const auto& f : kf->features) ++views[f.id];
     }
+    std::unordered_set<std::int64_t> oldest_sees;
+    if (only_oldest) {
+      for (const auto& f : window_[0]->features) oldest_sees.insert(f.id);
+    }
     const auto loss = solver::Loss<double>::huber(options_.huber_pixels / options_.pixel_sigma);
     for (int k = 0; k < K; ++k) {
       for (const auto& f : window_[k]->features) {
+        if (only_oldest && !oldest_sees.count(f.id)) continue;
         auto it = landmarks_.find(f.id);
         if (it == landmarks_.end() || !it->second.triangulated || views[f.id] < 2) continue;
         double* P = it->second.P.data();
@@ -888,13 +903,26 @@ class Estimator {
   void marginalize_oldest() {
     const auto t0 = std::chrono::steady_clock::now();
     solver::Problem<double> problem;
+    if (!marginalize_points_ && options_.use_vision && options_.marginalize_points_yaw_sigma > 0) {
+      const auto sigma = newest_yaw_sigma();
+      marginalize_points_ = sigma && *sigma < options_.marginalize_points_yaw_sigma;
+    }
     build(problem, true);
-    const std::vector<double*> marginalized = {window_[0]->pose.data(), window_[0]->speed_bias.data()};
+    std::vector<double*> marginalized = {window_[0]->pose.data(), window_[0]->speed_bias.data()};
+    std::vector<std::int64_t> points;  // the oldest keyframe's points in the problem
+    for (const auto& f : window_[0]->features) {
+      const auto it = landmarks_.find(f.id);
+      if (it == landmarks_.end() || problem.block_id(it->second.P.data()) < 0) continue;
+      if (std::find(points.begin(), points.end(), f.id) != points.end()) continue;  // a repeated id
+      points.push_back(f.id);
+      marginalized.push_back(it->second.P.data());
+    }
     // Keyframes the problem holds only as unused blocks (no factor links them to the oldest) would make the
     // prior rank-deficient in their directions; the eigenvalue floor of marginalize() drops those.
     solver::LinearPrior<double> prior;
     if (solver::marginalize(problem, marginalized, &prior)) {
       prior_ = std::move(prior);
+      forget_points(points);
     } else {
       prior_.reset();  // lose the old information rather than keep a prior on a state about to vanish
       first_prior_.emplace(imu::NavStatePrior<double>(state_of(*window_[1]), first_prior_sigma()));
@@ -902,6 +930,40 @@ class Estimator {
     release_oldest();
     window_.front()->from_previous.reset();
     stats_.last_marginalize_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  // The newest keyframe's yaw sigma in the window (rad): the rotation block of the inverse of the reduced
+  // information, about N's vertical (the rotation's tangent is in the body frame). Empty if not positive definite.
+  std::optional<double> newest_yaw_sigma() {
+    solver::Problem<double> problem;
+    build(problem, false);
+    solver::Solver<double> solver;
+    Eigen::MatrixXd S;
+    Eigen::VectorXd b;
+    if (!solver.reduced_system(problem, solver::SolverOptions{}, &S, &b)) return std::nullopt;
+    const Keyframe& kf = *window_.back();
+    const int pose_off = solver.layout().pose_offset[problem.block_id(kf.pose.data())];
+    if (pose_off < 0) return std::nullopt;
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
+    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return std::nullopt;
+    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 3);
+    E.block<3, 3>(pose_off + 3, 0).setIdentity();
+    const Eigen::Matrix3d C = ldlt.solve(E).block<3, 3>(pose_off + 3, 0);
+    const Eigen::Vector3d up_B = pose_of(kf).so3().inverse() * Eigen::Vector3d::UnitZ();
+    const double variance = up_B.dot(C * up_B);
+    if (!(variance >= 0)) return std::nullopt;
+    return std::sqrt(variance);
+  }
+
+  // Removes points (marginalised, or an object's again) and their observations from the window.
+  void forget_points(const std::vector<std::int64_t>& ids) {
+    if (ids.empty()) return;
+    const std::unordered_set<std::int64_t> gone(ids.begin(), ids.end());
+    for (auto& kf : window_) {
+      auto& fs = kf->features;
+      fs.erase(std::remove_if(fs.begin(), fs.end(), [&](const FeatureMeasurement& f) { return gone.count(f.id) > 0; }), fs.end());
+    }
+    for (const std::int64_t id : ids) landmarks_.erase(id);
   }
 
   // A loose prior to restart from when marginalisation fails (should not happen; kept so the window never
@@ -933,14 +995,7 @@ class Estimator {
         }
       }
     }
-    const auto revoked = tracker_->take_revoked_features();
-    if (revoked.empty()) return;
-    const std::unordered_set<std::int64_t> ids(revoked.begin(), revoked.end());
-    for (auto& kf : window_) {
-      auto& fs = kf->features;
-      fs.erase(std::remove_if(fs.begin(), fs.end(), [&](const FeatureMeasurement& f) { return ids.count(f.id) > 0; }), fs.end());
-    }
-    for (const std::int64_t id : revoked) landmarks_.erase(id);
+    forget_points(tracker_->take_revoked_features());
   }
 
   // Without an IMU, a frame between keyframes i and j (s = dt / T of the way): the constant-velocity
@@ -996,6 +1051,7 @@ class Estimator {
   std::unordered_map<std::int64_t, Landmark> landmarks_;
   std::optional<imu::NavStatePrior<double>> first_prior_;
   std::optional<solver::LinearPrior<double>> prior_;
+  bool marginalize_points_ = false;  // see EstimatorOptions::marginalize_points_yaw_sigma
   NavState<double> latest_;
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
