@@ -235,6 +235,9 @@ objects:
   k_O: [0.15, 0.1, 0.1, 0.0]
   # velocity across the object's heading (slip, heading against chord), m/s; > 0
   sigma_lateral_velocity: 1.5
+  # moving objects' kinematic and dynamics factors divided by the scale on their translational rows (without
+  # it the motion factors shrink a monocular object's scale; false: the paper's factors)
+  scale_normalised_motion: true
   # a static object's position step, m; > 0
   static_sigma_position: 0.01
   # a static object's yaw step, rad; > 0

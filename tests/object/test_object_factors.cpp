@@ -138,6 +138,40 @@ TEST_CASE_TEMPLATE("CTRV kinematic factor: zero on exact constant-turn motion, J
   CHECK(std::abs(dg1 - dg2) < tol);
 }
 
+TEST_CASE_TEMPLATE("scale-normalised motion factors: translational rows over s, Jacobians", S, double, float) {
+  const std::vector<S> x0 = {S(1), S(2), S(0.5), S(0.3)}, x1 = {S(2.1), S(1.9), S(0.6), S(0.4)};
+  const std::vector<S> v0 = {S(0.1), S(10), S(-2), S(0.05)}, v1 = {S(0.15), S(9.5), S(-1.8), S(0.1)};
+  const std::vector<S> s = {S(0.9)};
+  const auto plus4 = &solver::Euclidean<4>::plus<S>;
+  const auto plus1 = &solver::Euclidean<1>::plus<S>;
+  // Rows [first, first + 3) are the plain factor's divided by s, the others unchanged.
+  auto check_rows = [&](const auto& plain, const auto& normalised, std::vector<const S*> blocks, int first) {
+    S r[4], rn[4];
+    REQUIRE(plain.evaluate(blocks.data(), r, nullptr));
+    blocks.push_back(s.data());
+    REQUIRE(normalised.evaluate(blocks.data(), rn, nullptr));
+    for (int i = 0; i < 4; ++i) CHECK(rn[i] == doctest::Approx(i >= first && i < first + 3 ? r[i] / s[0] : r[i]).epsilon(1e-6));
+  };
+  const object::KinematicFactor<S> kinematic(S(0.1), S(0.2), S(0.05));
+  const object::ScaleNormalised<object::KinematicFactor<S>, 0> kinematic_n(kinematic);
+  check_rows(kinematic, kinematic_n, {x0.data(), x1.data(), v0.data()}, 0);
+  CHECK(test::residual_jacobian_error(kinematic_n, {x0, x1, v0, s}, {plus4, plus4, plus4, plus1}) <= test::jacobian_tolerance<S>());
+  const object::CtrvKinematicFactor<S> ctrv(S(0.1), S(0.05), S(0.01));
+  const object::ScaleNormalised<object::CtrvKinematicFactor<S>, 0> ctrv_n(ctrv);
+  check_rows(ctrv, ctrv_n, {x0.data(), x1.data(), v0.data()}, 0);
+  CHECK(test::residual_jacobian_error(ctrv_n, {x0, x1, v0, s}, {plus4, plus4, plus4, plus1}) <=
+        test::jacobian_tolerance<S>() * S(10));  // entries up to 1 / (0.05 s) = 22 with inputs ~10, as the CTRV case
+  const object::DynamicsFactor<S> dynamics(Eigen::Matrix<S, 4, 1>(S(2), S(1.5), S(1.5), S(3)));
+  const object::ScaleNormalised<object::DynamicsFactor<S>, 1> dynamics_n(dynamics);
+  check_rows(dynamics, dynamics_n, {v0.data(), v1.data()}, 1);
+  CHECK(test::residual_jacobian_error(dynamics_n, {v0, v1, s}, {plus4, plus4, plus1}) <= test::jacobian_tolerance<S>());
+  // A non-positive scale is not evaluated.
+  const std::vector<S> zero = {S(0)};
+  const S* blocks[3] = {v0.data(), v1.data(), zero.data()};
+  S r[4];
+  CHECK_FALSE(dynamics_n.evaluate(blocks, r, nullptr));
+}
+
 TEST_CASE_TEMPLATE("heading factor: zero along the heading, the lateral speed across it, Jacobians", S, double, float) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(-1.0, 1.0);

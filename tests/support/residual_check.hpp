@@ -3,6 +3,7 @@
 // through each block's manifold plus (tolerance: numeric_diff.hpp).
 
 #include <array>
+#include <limits>
 #include <vector>
 
 #include "support/numeric_diff.hpp"
@@ -45,9 +46,10 @@ typename R::Scalar residual_jacobian_error(const R& residual, const std::vector<
       Scalar rp[M], rm[M];
       auto p = ptrs;
       p[k] = xp.data();
-      residual.evaluate(p.data(), rp, nullptr);
+      const bool evaluated_p = residual.evaluate(p.data(), rp, nullptr);
       p[k] = xm.data();
-      residual.evaluate(p.data(), rm, nullptr);
+      // A residual that fails beside the point has no numeric derivative there: the check fails.
+      if (!evaluated_p || !residual.evaluate(p.data(), rm, nullptr)) return std::numeric_limits<Scalar>::infinity();
       for (int i = 0; i < M; ++i) numeric(i, j) = (rp[i] - rm[i]) / (Scalar(2) * h);
     }
     const Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> analytic(J[k].data(), M, T);

@@ -91,6 +91,48 @@ TEST_CASE("accelerating and turning car: dynamics model vs constant velocity vs 
   CHECK(rpe_r_sum[0] < rpe_r_sum[1]);
 }
 
+TEST_CASE("a car moving with the camera: pixel noise does not shrink its scale with scale-normalised motion") {
+  // The ego straight at 8 m/s, a car of the prior's size (true scale 1) 30 m ahead at the same speed: its pixels
+  // do not change when its camera-relative track and its size are scaled together, so only the scale prior (and
+  // the start) fix its depth. The paper's motion factors pay for the track's roughness in metres, which that
+  // scaling shrinks: with 1 px of feature and box noise the final scale comes out ~3% small (0.8-0.9 m near),
+  // against the noise-free run. Scale-normalised (the default), the mean over 8 seeds must stay within 3 sigma of
+  // the noise-free run's: sigma = the seed spread of the final scale over sqrt(8), measured 0.009 / sqrt(8) = 0.003
+  // for both models, bound 0.01; the paper's factors end 0.013 below theirs (docs/objects.md).
+  auto mean_final_scale = [](double pixel_sigma, bool normalised) {
+    test::ObjectScene scene = base_scene(sim::Profile(8.0), sim::Profile(0.0));
+    scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(0.0, 0.0), 0.0, {{400.0, 0.0}}));
+    scene.pixel_sigma = scene.box_sigma_px = pixel_sigma;
+    sim::ObjectTrack car;
+    car.h = 1.52, car.w = 1.62, car.l = 3.91;
+    car.s0 = 30.0, car.speed = sim::Profile(8.0);
+    scene.objects.push_back(test::make_sim_object(1, car, object::ObjectClass::kCar, 40, 11));
+    system::ObjectTrackerOptions options;
+    options.feature_sigma = options.box_sigma = 1.0 / scene.K.fx;
+    options.scale_normalised_motion = normalised;
+    double sum = 0;
+    for (unsigned seed = 1; seed <= 8; ++seed) {
+      test::RunSpec spec;
+      spec.frames = 60;
+      spec.seed = seed;
+      const auto result = test::run_tracker(scene, options, spec);
+      REQUIRE(result.estimates.count(1));
+      CHECK(result.all_finite);
+      sum += result.estimates.at(1).back().scale;
+    }
+    return sum / 8;
+  };
+  double noisy[2];
+  for (const bool normalised : {true, false}) {
+    const double exact = mean_final_scale(0.0, normalised);
+    noisy[normalised] = mean_final_scale(1.0, normalised);
+    std::printf("car moving with the camera, %s motion factors: final scale %.4f noise-free, %.4f at 1 px (mean of 8 seeds)\n",
+                normalised ? "scale-normalised" : "the paper's", exact, noisy[normalised]);
+    if (normalised) CHECK(std::abs(noisy[1] - exact) < 0.01);
+  }
+  CHECK(noisy[0] < noisy[1]);  // the paper's factors shrink it further (measured 0.971 vs 0.985: 4.5 sigma apart)
+}
+
 TEST_CASE("a parked car becomes static and its points go to the map") {
   // Parked 30 m ahead, 3.5 m right, while the ego brakes and weaves past it.
   sim::Profile yaw_rate(0.0);

@@ -9,11 +9,21 @@
 // Dynamics factor: e_dm = v_i - v_{i-1}, covariance Sigma = diag(exp(|v_{i-1}| k_O)) evaluated at the
 // current estimate of v_{i-1} and held constant within one linearisation (dynamics_sqrt_information
 // computes it; the caller rebuilds the factor when it relinearises).
+// Scale-normalised (ScaleNormalised<F, first>): F's translational rows [first, first + 3) divided by the
+// object's scale s, an extra 1-dim block after F's:
+//   r' = D r, D = diag(1/s on those rows, 1 elsewhere);  J'_k = D J_k;  J'_s = -r'/s on those rows, 0 elsewhere.
+// Why: an object's pixels (features s P_O, box s * class size) do not change when its camera-relative track and
+// its size are scaled together (p_NO -> c + k (p_NO - c), s -> k s, c the camera centre), while the motion
+// factors' cost of the track's roughness (noise the smoothing leaves, unmodelled acceleration) shrinks with k:
+// the joint optimum then shrinks s and draws the object towards the camera (docs/objects.md: a car moving with
+// the camera, 1 px, s 0.966 instead of 1). Divided by s, that cost is invariant to k, while the ego's own
+// accelerations still inform k through p's (1 - k) c part.
 
 #include <Eigen/Core>
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 
 namespace dynavig::object {
 
@@ -90,6 +100,52 @@ class DynamicsFactor {
 
  private:
   Vector4 w_;
+};
+
+
+namespace motion_detail {
+template <std::size_t K>
+constexpr std::array<int, K + 1> with_scale_block(const std::array<int, K>& sizes) {
+  std::array<int, K + 1> out{};
+  for (std::size_t i = 0; i < K; ++i) out[i] = sizes[i];
+  out[K] = 1;
+  return out;
+}
+}  // namespace motion_detail
+
+// F (KinematicFactor, CtrvKinematicFactor: first 0; DynamicsFactor: first 1) with its translational rows divided
+// by the scale s (blocks: F's, then s). False for s <= 0.
+template <typename F, int kFirst>
+class ScaleNormalised {
+ public:
+  using Scalar = typename F::Scalar;
+  static constexpr int kNumResiduals = F::kNumResiduals;
+  static constexpr int K = int(F::kTangentSizes.size());
+  static constexpr std::array<int, K + 1> kAmbientSizes = motion_detail::with_scale_block(F::kAmbientSizes);
+  static constexpr std::array<int, K + 1> kTangentSizes = motion_detail::with_scale_block(F::kTangentSizes);
+  static_assert(kFirst >= 0 && kFirst + 3 <= kNumResiduals, "three translational rows");
+
+  explicit ScaleNormalised(const F& factor) : factor_(factor) {}
+
+  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
+    const Scalar s = blocks[K][0];
+    if (!(s > Scalar(0)) || !factor_.evaluate(blocks, residual, jacobians)) return false;
+    for (int i = kFirst; i < kFirst + 3; ++i) residual[i] /= s;
+    if (!jacobians) return true;
+    for (int k = 0; k < K; ++k) {
+      if (!jacobians[k]) continue;
+      const int cols = F::kTangentSizes[std::size_t(k)];
+      for (int i = kFirst; i < kFirst + 3; ++i)
+        for (int c = 0; c < cols; ++c) jacobians[k][i * cols + c] /= s;
+    }
+    if (jacobians[K]) {
+      for (int i = 0; i < kNumResiduals; ++i) jacobians[K][i] = i >= kFirst && i < kFirst + 3 ? -residual[i] / s : Scalar(0);
+    }
+    return true;
+  }
+
+ private:
+  F factor_;
 };
 
 }  // namespace dynavig::object

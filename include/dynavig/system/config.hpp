@@ -261,6 +261,9 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("k_O", o.k_O, non_negative(), "dynamics model growth of sigma_velocity with speed, per m/s");
   v.value("sigma_lateral_velocity", o.sigma_lateral_velocity, positive(),
           "velocity across the object's heading (slip, heading against chord), m/s");
+  v.value("scale_normalised_motion", o.scale_normalised_motion, any_value(),
+          "moving objects' kinematic and dynamics factors divided by the scale on their translational rows (without "
+          "it the motion factors shrink a monocular object's scale; false: the paper's factors)");
   v.value("static_sigma_position", o.static_sigma_position, positive(), "a static object's position step, m");
   v.value("static_sigma_yaw", o.static_sigma_yaw, positive(), "a static object's yaw step, rad");
   v.value("point_prior_sigma", o.point_prior_sigma, positive(), "shape prior on each object point in O, m");

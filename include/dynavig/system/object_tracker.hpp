@@ -129,6 +129,10 @@ struct ObjectTrackerOptions {
   // Velocity across the heading (object/heading_factor.hpp), m/s: slip, and a yaw rate that changes between
   // keyframes (the factor takes the heading halfway along the chord).
   double sigma_lateral_velocity = 1.5;
+  // Moving objects' kinematic and dynamics factors with their translational rows divided by the scale
+  // (object::ScaleNormalised): without it the motion factors shrink the scale of a monocular object, ~3% at 1 px
+  // for a car moving with the camera (docs/objects.md). false: the paper's factors as DESIGN §4 writes them.
+  bool scale_normalised_motion = true;
   double static_sigma_position = 0.01, static_sigma_yaw = 0.002;
   double point_prior_sigma = 1.5;  // m, in O
   double gauge_sigma_position = 2.0, gauge_sigma_yaw = 0.3;
@@ -560,7 +564,7 @@ class ObjectTracker {
                              {x_ids[k], v_ids[k]});
       }
     }
-    for (std::size_t k = 1; k < n; ++k) add_motion(problem, track, k, x_ids[k - 1], x_ids[k], v_ids[k - 1], v_ids[k]);
+    for (std::size_t k = 1; k < n; ++k) add_motion(problem, track, k, x_ids[k - 1], x_ids[k], v_ids[k - 1], v_ids[k], s_id);
     if (only_front) {
       if (track.prior_info) solver::add_linear_prior(problem, *track.prior_info);
       if (track.gauge) add_gauge(problem, track, x_ids[0]);
@@ -614,7 +618,8 @@ class ObjectTracker {
     problem.add_residual(gauge, {x_id});
   }
 
-  void add_motion(solver::Problem<double>& problem, Track& track, std::size_t k, int x0, int x1, int v0, int v1) const {
+  // s_id: the track's scale block, which the scale-normalised factors also take.
+  void add_motion(solver::Problem<double>& problem, Track& track, std::size_t k, int x0, int x1, int v0, int v1, int s_id) const {
     const double dt = track.states[k].t - track.states[k - 1].t;
     if (track.status == ObjectStatus::kStatic) {
       problem.add_residual(object::KinematicFactor<double>(dt, options_.static_sigma_position, options_.static_sigma_yaw),
@@ -624,18 +629,31 @@ class ObjectTracker {
     // The kinematic step's noise grows with the interval (a random walk: sigma sqrt(dt / 0.1 s)).
     const double grow = std::sqrt(std::max(dt, 1e-3) / 0.1);
     if (velocity_in_object_frame()) {
-      problem.add_residual(
-          object::CtrvKinematicFactor<double>(dt, options_.sigma_position * grow, options_.sigma_yaw * grow), {x0, x1, v0});
+      add_moving<0>(problem, object::CtrvKinematicFactor<double>(dt, options_.sigma_position * grow, options_.sigma_yaw * grow),
+                    std::array<int, 3>{x0, x1, v0}, s_id);
     } else {
-      problem.add_residual(object::KinematicFactor<double>(dt, options_.sigma_position * grow, options_.sigma_yaw * grow),
-                           {x0, x1, v0});
+      add_moving<0>(problem, object::KinematicFactor<double>(dt, options_.sigma_position * grow, options_.sigma_yaw * grow),
+                    std::array<int, 3>{x0, x1, v0}, s_id);
     }
     Eigen::Vector4d w = options_.sigma_velocity.cwiseInverse() / grow;
     if (options_.model != ObjectMotionModel::kConstantVelocity) {
       const Eigen::Map<const Eigen::Vector4d> v_prev(track.states[k - 1].v.data());
       w = w.cwiseProduct(object::dynamics_sqrt_information(Eigen::Vector4d(v_prev), options_.k_O));
     }
-    problem.add_residual(object::DynamicsFactor<double>(w), {v0, v1});
+    add_moving<1>(problem, object::DynamicsFactor<double>(w), std::array<int, 2>{v0, v1}, s_id);
+  }
+
+  // A moving object's motion factor; scale-normalised (rows kFirst .. kFirst + 2 divided by s) unless the options say not.
+  template <int kFirst, typename F, std::size_t K>
+  void add_moving(solver::Problem<double>& problem, const F& factor, const std::array<int, K>& ids, int s_id) const {
+    if (!options_.scale_normalised_motion) {
+      problem.add_residual(factor, ids);
+      return;
+    }
+    std::array<int, K + 1> with_scale;
+    std::copy(ids.begin(), ids.end(), with_scale.begin());
+    with_scale[K] = s_id;
+    problem.add_residual(object::ScaleNormalised<F, kFirst>(factor), with_scale);
   }
 
   void marginalize_front(Track& track) {
