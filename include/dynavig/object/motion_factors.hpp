@@ -102,7 +102,6 @@ class DynamicsFactor {
   Vector4 w_;
 };
 
-
 namespace motion_detail {
 template <std::size_t K>
 constexpr std::array<int, K + 1> with_scale_block(const std::array<int, K>& sizes) {
