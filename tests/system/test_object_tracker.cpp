@@ -96,9 +96,10 @@ TEST_CASE("a car moving with the camera: pixel noise does not shrink its scale w
   // do not change when its camera-relative track and its size are scaled together, so only the scale prior (and
   // the start) fix its depth. The paper's motion factors pay for the track's roughness in metres, which that
   // scaling shrinks: with 1 px of feature and box noise the final scale comes out below the noise-free run's
-  // (1.3% here, 3.4% with the gauge prior relaxed). Scale-normalised (the default), the mean over 8 seeds must stay within 3 sigma of
-  // the noise-free run's: sigma = the seed spread of the final scale over sqrt(8), measured 0.009 / sqrt(8) = 0.003
-  // for both models, bound 0.01; the paper's factors end 0.013 below theirs (docs/objects.md).
+  // (1.3% here, 3.4% with the gauge prior relaxed). Scale-normalised (the default), the mean over 8 seeds must
+  // stay within 3 sigma of the noise-free run's: sigma = the seed spread of the final scale over sqrt(8), measured
+  // 0.009 / sqrt(8) = 0.003 for both models, bound 0.01; the paper's factors end 0.013 below theirs
+  // (docs/objects.md).
   auto mean_final_scale = [](double pixel_sigma, bool normalised) {
     test::ObjectScene scene = base_scene(sim::Profile(8.0), sim::Profile(0.0));
     scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(0.0, 0.0), 0.0, {{400.0, 0.0}}));
