@@ -623,26 +623,10 @@ class Estimator {
                                  const imu::Preintegration<double>* pim, double T) {
     const Eigen::Vector3d nu = g.p_N - p_predicted;
     if (!nu.allFinite() || !g.sigma.allFinite()) return false;
-    solver::Problem<double> problem;
-    build(problem, false);
-    solver::Solver<double> solver;
-    Eigen::MatrixXd S;
-    Eigen::VectorXd b;
-    if (!solver.reduced_system(problem, solver::SolverOptions{}, &S, &b)) return false;
-    const Keyframe& kf = *window_.back();
-    const int pose_off = solver.layout().pose_offset[problem.block_id(kf.pose.data())];
-    const int sb_off = solver.layout().pose_offset[problem.block_id(kf.speed_bias.data())];
-    if (pose_off < 0 || sb_off < 0) return false;
-    const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
-    if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return false;
-    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 15);
-    E.block<6, 6>(pose_off, 0).setIdentity();
-    E.block<9, 9>(sb_off, 6).setIdentity();
-    const Eigen::MatrixXd X = ldlt.solve(E);
-    Eigen::Matrix<double, 15, 15> Sigma_k;
-    Sigma_k.block<6, 15>(0, 0) = X.block(pose_off, 0, 6, 15);
-    Sigma_k.block<9, 15>(6, 0) = X.block(sb_off, 0, 9, 15);
-    const NavState<double> x = state_of(kf);
+    const auto covariance = newest_covariance();
+    if (!covariance) return false;
+    const Eigen::Matrix<double, 15, 15>& Sigma_k = *covariance;
+    const NavState<double> x = state_of(*window_.back());
     Eigen::Matrix<double, 3, 15> J = Eigen::Matrix<double, 3, 15>::Zero();
     Eigen::Matrix3d Sigma_p = Eigen::Matrix3d::Zero();
     if (pim) {
@@ -932,9 +916,10 @@ class Estimator {
     stats_.last_marginalize_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   }
 
-  // The newest keyframe's yaw sigma in the window (rad): the rotation block of the inverse of the reduced
-  // information, about N's vertical (the rotation's tangent is in the body frame). Empty if not positive definite.
-  std::optional<double> newest_yaw_sigma() {
+  // The newest keyframe's marginal covariance in the window, [pose (p, rotation tangent in B); speed-bias] (15 x 15):
+  // the inverse of the reduced information (points eliminated) at the current estimate. Empty if that information
+  // is not positive definite.
+  std::optional<Eigen::Matrix<double, 15, 15>> newest_covariance() {
     solver::Problem<double> problem;
     build(problem, false);
     solver::Solver<double> solver;
@@ -943,13 +928,27 @@ class Estimator {
     if (!solver.reduced_system(problem, solver::SolverOptions{}, &S, &b)) return std::nullopt;
     const Keyframe& kf = *window_.back();
     const int pose_off = solver.layout().pose_offset[problem.block_id(kf.pose.data())];
-    if (pose_off < 0) return std::nullopt;
+    const int sb_off = solver.layout().pose_offset[problem.block_id(kf.speed_bias.data())];
+    if (pose_off < 0 || sb_off < 0) return std::nullopt;
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
     if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) return std::nullopt;
-    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 3);
-    E.block<3, 3>(pose_off + 3, 0).setIdentity();
-    const Eigen::Matrix3d C = ldlt.solve(E).block<3, 3>(pose_off + 3, 0);
-    const Eigen::Vector3d up_B = pose_of(kf).so3().inverse() * Eigen::Vector3d::UnitZ();
+    Eigen::MatrixXd E = Eigen::MatrixXd::Zero(S.rows(), 15);
+    E.block<6, 6>(pose_off, 0).setIdentity();
+    E.block<9, 9>(sb_off, 6).setIdentity();
+    const Eigen::MatrixXd X = ldlt.solve(E);
+    Eigen::Matrix<double, 15, 15> Sigma;
+    Sigma.block<6, 15>(0, 0) = X.block(pose_off, 0, 6, 15);
+    Sigma.block<9, 15>(6, 0) = X.block(sb_off, 0, 9, 15);
+    return Sigma;
+  }
+
+  // The newest keyframe's yaw sigma in the window (rad): its rotation covariance about N's vertical. Empty if the
+  // window's information is not positive definite.
+  std::optional<double> newest_yaw_sigma() {
+    const auto covariance = newest_covariance();
+    if (!covariance) return std::nullopt;
+    const Eigen::Matrix3d C = covariance->block<3, 3>(3, 3);
+    const Eigen::Vector3d up_B = pose_of(*window_.back()).so3().inverse() * Eigen::Vector3d::UnitZ();
     const double variance = up_B.dot(C * up_B);
     if (!(variance >= 0)) return std::nullopt;
     return std::sqrt(variance);
