@@ -180,6 +180,10 @@ objects:
       length: 3.91
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.081
+      # relative spread of the class's lengths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_length: 0.125
+      # relative spread of the class's widths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_width: 0.085
     van:
       # mean height, m (0: objects of this class are not tracked); >= 0
       height: 2.17
@@ -189,6 +193,10 @@ objects:
       length: 4.92
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.165
+      # relative spread of the class's lengths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_length: 0.101
+      # relative spread of the class's widths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_width: 0.11
     truck:
       # mean height, m (0: objects of this class are not tracked); >= 0
       height: 3.32
@@ -198,6 +206,10 @@ objects:
       length: 9.23
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.121
+      # relative spread of the class's lengths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_length: 0.268
+      # relative spread of the class's widths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_width: 0.079
     pedestrian:
       # mean height, m (0: objects of this class are not tracked); >= 0
       height: 1.74
@@ -207,6 +219,10 @@ objects:
       length: 0.78
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.084
+      # relative spread of the class's lengths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_length: 0.303
+      # relative spread of the class's widths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_width: 0.203
     cyclist:
       # mean height, m (0: objects of this class are not tracked); >= 0
       height: 1.74
@@ -216,6 +232,10 @@ objects:
       length: 1.74
       # relative spread of the class's heights (scale prior sigma); > 0
       sigma_scale: 0.068
+      # relative spread of the class's lengths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_length: 0.09
+      # relative spread of the class's widths at a given height (box factor's shape spread; 0: none); >= 0
+      sigma_width: 0.242
   # motion model: dynamics (velocity in N, Sigma = sigma_velocity^2 exp(|v| k_O)), constant_velocity (fixed
   # Sigma = sigma_velocity^2), ctrv (constant turn rate, velocity in O)
   model: dynamics

@@ -264,3 +264,74 @@ TEST_CASE_TEMPLATE("box factor: zero at the true box, Jacobians, scale and later
   S r[3];
   CHECK_FALSE(factor.evaluate(blocks, r, nullptr));
 }
+
+TEST_CASE_TEMPLATE("box factor with the shape spread: whitened by the spread's covariance, Jacobians", S, double, float) {
+  // A car 12 m ahead and 2.8 m right, turned 0.7 rad: its near corners, which set the box's bottom and sides, move
+  // with its length and width. Boxes of cars whose length and width differ from the class's by the spreads
+  // (12.5%, 8.5%), plus sigma of edge noise: to first order the shaped factor's whitened residual is N(0, I), so
+  // |r|^2 averages 3 (chi-square, 3 dof; over n = 4000 draws its standard error is sqrt(6 / n) = 0.04: bound
+  // 0.25); the unshaped factor sees the spread as noise and averages well above 3.
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  Eigen::Matrix<S, 3, 3> R_BC;
+  R_BC << S(0), S(0), S(1), S(-1), S(0), S(0), S(0), S(-1), S(0);
+  const SE3<S> T_BC(SO3<S>(R_BC), Vector3(S(0.3), S(0), S(1.5)));
+  // A body slightly rolled and pitched: upright, a vertical edge's two corners share their image x, a kink of
+  // the extremes at which central differences average two slopes.
+  const SO3<S> R_NB = SO3<S>::exp(Vector3(S(0.02), S(-0.015), S(0.1)));
+  const std::vector<S> pose = {S(0), S(0), S(0), R_NB.quaternion().x(), R_NB.quaternion().y(), R_NB.quaternion().z(),
+                               R_NB.quaternion().w()};
+  const std::vector<S> object = {S(12), S(-2.8), S(0.72), S(0.7)};
+  const std::vector<S> scale = {S(0.95)};
+  const Vector3 size(S(3.91), S(1.62), S(1.52));
+  const S sigma = S(1.0 / 721.5), sigma_length = S(0.125), sigma_width = S(0.085);
+  const S* blocks[3] = {pose.data(), object.data(), scale.data()};
+  const SE3<S> T_CN = (SE3<S>(R_NB, Vector3::Zero()) * T_BC).inverse();
+  const Pose4<S> T_NO(Vector3(object[0], object[1], object[2]), object[3]);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const int n = 4000;
+  double sum_shaped = 0, sum_plain = 0;
+  for (int draw = 0; draw < n; ++draw) {
+    const Vector3 true_size(size.x() * S(1 + double(sigma_length) * n01(rng)), size.y() * S(1 + double(sigma_width) * n01(rng)),
+                            size.z());
+    S x_min(1e9), x_max(-1e9), y_min(1e9), y_max(-1e9);
+    for (int sx = -1; sx <= 1; sx += 2)
+      for (int sy = -1; sy <= 1; sy += 2)
+        for (int sz = -1; sz <= 1; sz += 2) {
+          const Vector3 P_C =
+              T_CN * (T_NO * (scale[0] * S(0.5) * Vector3(S(sx) * true_size.x(), S(sy) * true_size.y(), S(sz) * true_size.z())));
+          x_min = std::min(x_min, P_C.x() / P_C.z());
+          x_max = std::max(x_max, P_C.x() / P_C.z());
+          y_min = std::min(y_min, P_C.y() / P_C.z());
+          y_max = std::max(y_max, P_C.y() / P_C.z());
+        }
+    const S centre_noise = S(double(sigma) * n01(rng));
+    y_min += S(double(sigma) * n01(rng)), y_max += S(double(sigma) * n01(rng));
+    object::BoxFactor<S> shaped(T_BC, size, x_min + centre_noise, y_min, x_max + centre_noise, y_max, sigma);
+    const object::BoxFactor<S> plain = shaped;
+    REQUIRE(shaped.set_shape_spread(blocks, sigma_length, sigma_width));
+    S r[3] = {};
+    REQUIRE(shaped.evaluate(blocks, r, nullptr));
+    sum_shaped += double(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    REQUIRE(plain.evaluate(blocks, r, nullptr));
+    sum_plain += double(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+  }
+  MESSAGE("mean |r|^2: shaped " << sum_shaped / n << ", plain " << sum_plain / n);
+  CHECK(std::abs(sum_shaped / n - 3.0) < 0.25);
+  CHECK(sum_plain / n > 6.0);
+  // Jacobians with the weight held (set at the estimate, evaluated beside it): the bound as in the test above.
+  object::BoxFactor<S> factor(T_BC, size, S(0.2), S(-0.02), S(0.5), S(0.1), sigma);
+  REQUIRE(factor.set_shape_spread(blocks, sigma_length, sigma_width));
+  const std::vector<S> object_off = {object[0] + S(0.3), object[1] - S(0.2), object[2] + S(0.1), object[3] + S(0.1)};
+  CHECK(test::residual_jacobian_error(factor, {pose, object_off, scale},
+                                      {&solver::PoseManifold::plus<S>, &solver::Euclidean<4>::plus<S>,
+                                       &solver::Euclidean<1>::plus<S>}) <= test::jacobian_tolerance<S>() * S(1000));
+  // Zero spreads leave the factor as it was.
+  object::BoxFactor<S> unshaped(T_BC, size, S(0.2), S(-0.02), S(0.5), S(0.1), sigma);
+  const object::BoxFactor<S> reference = unshaped;
+  REQUIRE(unshaped.set_shape_spread(blocks, S(0), S(0)));
+  S a[3] = {}, b[3] = {};
+  REQUIRE(unshaped.evaluate(blocks, a, nullptr));
+  REQUIRE(reference.evaluate(blocks, b, nullptr));
+  for (int i = 0; i < 3; ++i) CHECK(a[i] == b[i]);
+}

@@ -80,6 +80,38 @@ TEST_CASE_TEMPLATE("prior depth of an upright plate is exact; of a car, between 
   CHECK_FALSE(object::prior_depth(nan_box, S(1.52), &d));
 }
 
+TEST_CASE_TEMPLATE("box centre: where the class's 3-D box projects onto the 2-D box, not at h / (y2 - y1)", S, double, float) {
+  using Vector3 = Eigen::Matrix<S, 3, 1>;
+  const object::PriorHeights<S> priors;
+  const auto& car = *priors.find(object::ObjectClass::kCar);
+  // Camera 1.65 m above the road (KITTI), cars on the road (centre h/2 up) at 10-60 m, 2 m left of the
+  // optical axis, seen from behind, obliquely and from the side; the 2-D box of the prior's size, exact.
+  const SE3<S> T_NC = camera_pose<S>(Vector3(S(3), S(-1), S(1.65)), S(0.4));
+  for (const S range : {S(10), S(31), S(60)}) {
+    for (const S heading : {S(0), S(0.7), S(1.5707963)}) {
+      const Vector3 ahead = T_NC * Vector3(S(-2), S(0), range);
+      const Vector3 centre(ahead.x(), ahead.y(), S(0.5) * car.height);
+      const S psi = S(0.4) + heading;
+      const auto box = project<S>(T_NC, centre, psi, car.length, car.width, car.height);
+      Vector3 c_C;
+      REQUIRE(object::box_centre(T_NC, box, car, psi, &c_C));
+      // Exact up to the solver's tolerance (float: its rounding, ~1e-6 of the range in each residual).
+      CHECK((T_NC * c_C - centre).norm() < S(1e-3) * range);
+      // The prior-height start it replaces, d + along / 2 on the box centre's ray, sits near: for a car seen
+      // from behind its box top comes from the far top corners (roof below the camera).
+      S d(0);
+      REQUIRE(object::prior_depth(box, car.height, &d));
+      if (heading == S(0) && range == S(31)) CHECK((T_NC.inverse() * centre).z() - (d + S(0.5) * car.length) > S(0.25));
+    }
+  }
+  // A box the class's box cannot produce in front of the camera (taller than it can ever appear): false.
+  object::NormalizedBox<S> tall;
+  tall.x1 = S(-0.1), tall.x2 = S(0.1), tall.y1 = S(-30), tall.y2 = S(30);
+  Vector3 c_C(S(7), S(7), S(7));
+  CHECK_FALSE(object::box_centre(T_NC, tall, car, S(0.4), &c_C));
+  CHECK(c_C == Vector3(S(7), S(7), S(7)));
+}
+
 TEST_CASE_TEMPLATE("prior height view: points, centre; velocity fit and headings", S, double, float) {
   using Vector3 = Eigen::Matrix<S, 3, 1>;
   const object::PriorHeights<S> priors;
@@ -96,10 +128,10 @@ TEST_CASE_TEMPLATE("prior height view: points, centre; velocity fit and headings
     CHECK(P_C.z() == doctest::Approx(view.depth).epsilon(1e-5));
     CHECK(P_C.x() / P_C.z() == doctest::Approx(xy[k].x()).epsilon(1e-5));
   }
-  // The centre: d + l/2 along the box centre's ray. With the true size, d is the rear face's depth up to the
-  // perspective of the roof (the box top comes from the far top corners for a roof below the camera): within
-  // 0.5 m of the truth at 20 m.
-  CHECK((view.centre_N - centre).norm() < S(0.5));
+  // The centre: on the box centre's ray at the depth where the 3-D box of the class's size projects with the
+  // observed height; with the true size that is the truth up to the ray through the 2-D box's centre
+  // missing the projected 3-D centre (1-2 cm here at 20 m).
+  CHECK((view.centre_N - centre).norm() < S(0.05));
   // Non-finite feature.
   const std::vector<Eigen::Matrix<S, 2, 1>> bad = {Eigen::Matrix<S, 2, 1>(std::numeric_limits<S>::quiet_NaN(), S(0))};
   CHECK_FALSE(object::prior_height_view(T_NC, box, car, S(0), bad, &view));

@@ -15,6 +15,15 @@
 // project to the same coordinate). Jacobians through the chosen corners:
 //   d c / d p_NO = I,  d c / d psi = Rz(psi) (e_z x s D),  d c / d s = Rz(psi) D,
 // and d (x, y) / d c, d (x, y) / d (body pose) from camera::BodyPointObservation.
+//
+// Shape spread (set_shape_spread): an object's length and width differ from the class's scaled by s (KITTI
+// cars at a given height: 12.5% and 8.5%), which moves the extreme corners: 2-6 px against 1 px of edge noise
+// for a car 10-24 m away seen obliquely (docs/objects.md). Treated as consider parameters, the residual's
+// covariance is Sigma = I + G G^T (whitened units), G = d r / d (l, w) [sigma_l s l, sigma_w s w] through the
+// extreme corners (d c / d l = Rz(psi) s (D_x / l, 0, 0), likewise w), evaluated at the current estimate and held
+// within one linearisation like the dynamics factor's covariance; r' = L^-1 r, J' = L^-1 J, Sigma = L L^T.
+
+#include <Eigen/Cholesky>
 
 #include <array>
 
@@ -49,29 +58,47 @@ class BoxFactor {
           corners_[k++] = Vector3(Scalar(sx) * size.x(), Scalar(sy) * size.y(), Scalar(sz) * size.z()) * Scalar(0.5);
   }
 
-  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    using std::cos;
-    using std::sin;
+  // Takes the relative spreads of length and width at the class's height into the residual's covariance, at
+  // the state blocks (see above). False (factor unchanged) where the box cannot be evaluated there.
+  bool set_shape_spread(const Scalar* const* blocks, Scalar sigma_length, Scalar sigma_width) {
+    const Matrix3 R = rotation(blocks[1][3]);
     const Eigen::Map<const Vector3> p_NO(blocks[1]);
-    const Scalar psi = blocks[1][3], s = blocks[2][0];
-    const Scalar c = cos(psi), sn = sin(psi);
-    Matrix3 R;
-    R << c, -sn, Scalar(0), sn, c, Scalar(0), Scalar(0), Scalar(0), Scalar(1);
-    // observation_ observes (0, 0): its whitened residual is (x, y) / sigma of the corner.
-    int extreme[4] = {-1, -1, -1, -1};  // argmin x, argmax x, argmin y, argmax y
-    Scalar value[4] = {};
-    for (int i = 0; i < 8; ++i) {
+    const Scalar s = blocks[2][0];
+    int extreme[4];
+    Scalar value[4];
+    if (!extremes(blocks, R, extreme, value)) return false;
+    Eigen::Matrix<Scalar, 2, 2> G_e[4];  // per extreme: rows of d (x, y) / d (l, w), times the spreads
+    for (int e = 0; e < 4; ++e) {
+      const Vector3& D = corners_[extreme[e]];
       Scalar r[2];
-      if (!observation_.evaluate(blocks[0], Vector3(R * (s * corners_[i]) + p_NO), r, nullptr, nullptr)) return false;
-      for (int e = 0; e < 4; ++e) {
-        const Scalar v = r[e / 2];
-        const bool better = (e % 2 == 0) ? v < value[e] : v > value[e];
-        if (extreme[e] < 0 || better) extreme[e] = i, value[e] = v;
-      }
+      Eigen::Matrix<Scalar, 2, 3> J_PN;
+      if (!observation_.evaluate(blocks[0], Vector3(R * (s * D) + p_NO), r, nullptr, &J_PN)) return false;
+      G_e[e].col(0) = J_PN * (R * Vector3(s * D.x() * sigma_length, Scalar(0), Scalar(0)));
+      G_e[e].col(1) = J_PN * (R * Vector3(Scalar(0), s * D.y() * sigma_width, Scalar(0)));
     }
-    residual[0] = value[2] - y1_ * inv_sigma_;
-    residual[1] = value[3] - y2_ * inv_sigma_;
-    residual[2] = Scalar(0.5) * (value[0] + value[1]) - xc_ * inv_sigma_;
+    Eigen::Matrix<Scalar, 3, 2> G;
+    G.row(0) = G_e[2].row(1);
+    G.row(1) = G_e[3].row(1);
+    G.row(2) = Scalar(0.5) * (G_e[0].row(0) + G_e[1].row(0));
+    const Matrix3 Sigma = Matrix3::Identity() + G * G.transpose();
+    const Eigen::LLT<Matrix3> llt(Sigma);
+    if (llt.info() != Eigen::Success) return false;
+    const Matrix3 W = llt.matrixL().solve(Matrix3::Identity());
+    if (!W.allFinite()) return false;
+    W_ = W;
+    return true;
+  }
+
+  bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
+    const Matrix3 R = rotation(blocks[1][3]);
+    const Eigen::Map<const Vector3> p_NO(blocks[1]);
+    const Scalar s = blocks[2][0];
+    int extreme[4];
+    Scalar value[4];
+    if (!extremes(blocks, R, extreme, value)) return false;
+    Eigen::Map<Vector3> r_out(residual);
+    r_out = W_ * Vector3(value[2] - y1_ * inv_sigma_, value[3] - y2_ * inv_sigma_,
+                         Scalar(0.5) * (value[0] + value[1]) - xc_ * inv_sigma_);
     if (!jacobians) return true;
     // Rows of the whitened (x, y) Jacobians of each extreme corner.
     Eigen::Matrix<Scalar, 1, 6> J_pose[4];
@@ -93,27 +120,54 @@ class BoxFactor {
     }
     const Scalar h = Scalar(0.5);
     if (jacobians[0]) {
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 6, Eigen::RowMajor>> J(jacobians[0]);
-      J.row(0) = J_pose[2];
-      J.row(1) = J_pose[3];
-      J.row(2) = h * (J_pose[0] + J_pose[1]);
+      Eigen::Matrix<Scalar, 3, 6> J;
+      J << J_pose[2], J_pose[3], h * (J_pose[0] + J_pose[1]);
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 6, Eigen::RowMajor>> out(jacobians[0]);
+      out = W_ * J;
     }
     if (jacobians[1]) {
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 4, Eigen::RowMajor>> J(jacobians[1]);
-      J.row(0) = J_object[2];
-      J.row(1) = J_object[3];
-      J.row(2) = h * (J_object[0] + J_object[1]);
+      Eigen::Matrix<Scalar, 3, 4> J;
+      J << J_object[2], J_object[3], h * (J_object[0] + J_object[1]);
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 4, Eigen::RowMajor>> out(jacobians[1]);
+      out = W_ * J;
     }
     if (jacobians[2]) {
-      jacobians[2][0] = J_scale[2];
-      jacobians[2][1] = J_scale[3];
-      jacobians[2][2] = h * (J_scale[0] + J_scale[1]);
+      Eigen::Map<Vector3> out(jacobians[2]);
+      out = W_ * Vector3(J_scale[2], J_scale[3], h * (J_scale[0] + J_scale[1]));
     }
     return true;
   }
 
  private:
+  static Matrix3 rotation(Scalar psi) {
+    using std::cos;
+    using std::sin;
+    const Scalar c = cos(psi), sn = sin(psi);
+    Matrix3 R;
+    R << c, -sn, Scalar(0), sn, c, Scalar(0), Scalar(0), Scalar(0), Scalar(1);
+    return R;
+  }
+
+  // The corners extreme in x (min, max) and y (min, max) and their whitened coordinates: observation_ observes
+  // (0, 0), so its whitened residual is (x, y) / sigma of the corner.
+  bool extremes(const Scalar* const* blocks, const Matrix3& R, int extreme[4], Scalar value[4]) const {
+    const Eigen::Map<const Vector3> p_NO(blocks[1]);
+    const Scalar s = blocks[2][0];
+    for (int e = 0; e < 4; ++e) extreme[e] = -1, value[e] = Scalar(0);
+    for (int i = 0; i < 8; ++i) {
+      Scalar r[2];
+      if (!observation_.evaluate(blocks[0], Vector3(R * (s * corners_[i]) + p_NO), r, nullptr, nullptr)) return false;
+      for (int e = 0; e < 4; ++e) {
+        const Scalar v = r[e / 2];
+        const bool better = (e % 2 == 0) ? v < value[e] : v > value[e];
+        if (extreme[e] < 0 || better) extreme[e] = i, value[e] = v;
+      }
+    }
+    return true;
+  }
+
   camera::BodyPointObservation<Scalar> observation_;
+  Matrix3 W_ = Matrix3::Identity();  // L^-1 of the shape spread's covariance (identity: none)
   Scalar inv_sigma_;
   Scalar y1_, y2_, xc_;
   std::array<Vector3, 8> corners_;

@@ -9,14 +9,18 @@
 // spread a class's scale has around 1 (docs/objects.md gives the command).
 //
 // The object frame O has its origin at the 3-D box's centre and x along the heading. The initial centre
-// sits on the ray through the 2-D box's centre, half the object's extent along that ray beyond d (the box
-// height is set by the object's near part). The heading comes from the object's motion when it moves
-// (psi = atan2(v_n, v_e) of the velocity fitted to the first positions, DESIGN §3); a still object gets
+// is where the class's 3-D box projects onto the observed box (box_centre: the box factor's model;
+// d = h / (y2 - y1) holds for a flat plate only), the points at the depth of the object's near part. The
+// heading comes from the object's motion when it moves (psi = atan2(v_n, v_e) of the velocity fitted to
+// the first positions, DESIGN §3); a still object gets
 // the heading, along or across the camera's ground direction, whose predicted box aspect ratio
 // (|l sin a| + |w cos a|) / h, a = psi - bearing, is closer to the observed (x2 - x1) / (y2 - y1).
 
 #include <Eigen/Core>
+#include <Eigen/LU>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -44,17 +48,19 @@ template <typename Scalar>
 struct ClassPrior {
   Scalar height = Scalar(0), width = Scalar(0), length = Scalar(0);  // m
   Scalar sigma_scale = Scalar(0.1);                                 // relative spread of the class's heights
+  // Relative spread of length and width at a given height (of l / h and w / h): the box factor's shape spread.
+  Scalar sigma_length = Scalar(0), sigma_width = Scalar(0);
 };
 
 template <typename Scalar>
 struct PriorHeights {
   // car, van, truck, pedestrian, cyclist (KITTI tracking label means, see above).
   ClassPrior<Scalar> classes[kNumObjectClasses] = {
-      {Scalar(1.52), Scalar(1.62), Scalar(3.91), Scalar(0.081)},
-      {Scalar(2.17), Scalar(1.89), Scalar(4.92), Scalar(0.165)},
-      {Scalar(3.32), Scalar(2.55), Scalar(9.23), Scalar(0.121)},
-      {Scalar(1.74), Scalar(0.63), Scalar(0.78), Scalar(0.084)},
-      {Scalar(1.74), Scalar(0.60), Scalar(1.74), Scalar(0.068)},
+      {Scalar(1.52), Scalar(1.62), Scalar(3.91), Scalar(0.081), Scalar(0.125), Scalar(0.085)},
+      {Scalar(2.17), Scalar(1.89), Scalar(4.92), Scalar(0.165), Scalar(0.101), Scalar(0.110)},
+      {Scalar(3.32), Scalar(2.55), Scalar(9.23), Scalar(0.121), Scalar(0.268), Scalar(0.079)},
+      {Scalar(1.74), Scalar(0.63), Scalar(0.78), Scalar(0.084), Scalar(0.303), Scalar(0.203)},
+      {Scalar(1.74), Scalar(0.60), Scalar(1.74), Scalar(0.068), Scalar(0.090), Scalar(0.242)},
   };
   // Null for kUnknown or an entry without a positive height (such objects are not initialised).
   const ClassPrior<Scalar>* find(ObjectClass c) const {
@@ -157,6 +163,73 @@ Scalar yaw_from_velocity(const Eigen::Matrix<Scalar, 3, 1>& v_N, Scalar min_spee
   return hypot(v_N.x(), v_N.y()) >= min_speed ? atan2(v_N.y(), v_N.x()) : fallback;
 }
 
+// The centre P_C (in C) at which the class's box (l, w, h) with heading psi projects onto the observed box:
+// its top and bottom edge and its horizontal centre, the box factor's three residuals (object/box_factor.hpp)
+// at s = 1, solved for the three coordinates by Gauss-Newton from the prior-height start, half the extent
+// beyond d on the box centre's ray. d = h / (y2 - y1) is the depth of a flat upright plate only: a car's
+// box also spans its far top corners when its roof is below the camera (a car 31 m ahead seen from behind:
+// d = 28.0 m against its rear face's 29.0 m), and the 2-D box's centre is not the projected 3-D centre when
+// it is seen obliquely. That start anchors the shape and gauge priors, and for an object that moves with the
+// camera nothing but the scale prior corrects it (docs/objects.md). The extreme corners are re-chosen at each
+// step; d (y or x of a corner) / d P_C = (0, 1, -y) / z or (1, 0, -x) / z. False (centre untouched) when a
+// corner reaches the camera plane or the iteration does not settle.
+template <typename Scalar>
+bool box_centre(const SE3<Scalar>& T_NC, const NormalizedBox<Scalar>& box, const ClassPrior<Scalar>& prior, Scalar psi,
+                Eigen::Matrix<Scalar, 3, 1>* centre_C) {
+  using std::abs;
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Scalar d(0), along(0), across(0);
+  if (!prior_depth(box, prior.height, &d) || !std::isfinite(double(psi))) return false;
+  box_extents(prior, psi, ray_heading(T_NC, box.centre()), &along, &across);
+  const Eigen::Matrix<Scalar, 3, 3> R_CO = T_NC.so3().inverse().matrix() * Pose4<Scalar>(Vector3::Zero(), psi).rotation();
+  if (!R_CO.allFinite()) return false;
+  std::array<Vector3, 8> corners;
+  for (int k = 0; k < 8; ++k) {
+    corners[std::size_t(k)] = R_CO * Vector3(Scalar((k & 1) ? 0.5 : -0.5) * prior.length,
+                                             Scalar((k & 2) ? 0.5 : -0.5) * prior.width,
+                                             Scalar((k & 4) ? 0.5 : -0.5) * prior.height);
+  }
+  Vector3 c = (d + Scalar(0.5) * along) * Vector3(box.centre().x(), box.centre().y(), Scalar(1));
+  for (int iteration = 0; iteration < 30; ++iteration) {
+    // Extremes: argmin x, argmax x, argmin y, argmax y.
+    int e[4] = {0, 0, 0, 0};
+    Vector3 P[8];
+    for (int k = 0; k < 8; ++k) {
+      P[k] = c + corners[std::size_t(k)];
+      if (!(P[k].z() > Scalar(0.1))) return false;
+      const Scalar x = P[k].x() / P[k].z(), y = P[k].y() / P[k].z();
+      if (x < P[e[0]].x() / P[e[0]].z()) e[0] = k;
+      if (x > P[e[1]].x() / P[e[1]].z()) e[1] = k;
+      if (y < P[e[2]].y() / P[e[2]].z()) e[2] = k;
+      if (y > P[e[3]].y() / P[e[3]].z()) e[3] = k;
+    }
+    auto dx = [&](int k) {
+      const Scalar z = P[k].z();
+      return Eigen::Matrix<Scalar, 1, 3>(Scalar(1) / z, Scalar(0), -P[k].x() / (z * z));
+    };
+    auto dy = [&](int k) {
+      const Scalar z = P[k].z();
+      return Eigen::Matrix<Scalar, 1, 3>(Scalar(0), Scalar(1) / z, -P[k].y() / (z * z));
+    };
+    const Vector3 r(P[e[2]].y() / P[e[2]].z() - box.y1, P[e[3]].y() / P[e[3]].z() - box.y2,
+                    Scalar(0.5) * (P[e[0]].x() / P[e[0]].z() + P[e[1]].x() / P[e[1]].z()) - box.centre().x());
+    Eigen::Matrix<Scalar, 3, 3> J;
+    J.row(0) = dy(e[2]);
+    J.row(1) = dy(e[3]);
+    J.row(2) = Scalar(0.5) * (dx(e[0]) + dx(e[1]));
+    const Vector3 step = J.fullPivLu().solve(-r);
+    if (!step.allFinite()) return false;
+    // At most half the depth per step: the extent falls about as 1 / z, so a full step can overshoot.
+    const Scalar limit = Scalar(0.5) * c.z(), length = step.norm();
+    c += length > limit ? Vector3(step * (limit / length)) : step;
+    if (length <= Scalar(1e-6) * c.z()) {
+      *centre_C = c;
+      return true;
+    }
+  }
+  return false;
+}
+
 // The prior-height view of an object in one keyframe: its depth, centre in N, and its features in N.
 template <typename Scalar>
 struct PriorHeightView {
@@ -165,23 +238,26 @@ struct PriorHeightView {
   std::vector<Eigen::Matrix<Scalar, 3, 1>> points_N;  // d [x_k, y_k, 1] in C, moved into N
 };
 
-// Applies the model to one keyframe's observation, with heading psi for the centre offset. False (view
-// untouched) for an invalid box or class, or non-finite input.
+// Applies the model to one keyframe's observation, with heading psi for the centre offset; box_model false
+// (a box cut by the image border, whose edges are not the object's) keeps the prior-height start. False
+// (view untouched) for an invalid box or class, or non-finite input.
 template <typename Scalar>
 bool prior_height_view(const SE3<Scalar>& T_NC, const NormalizedBox<Scalar>& box, const ClassPrior<Scalar>& prior,
                        Scalar psi, const std::vector<Eigen::Matrix<Scalar, 2, 1>>& features_xy,
-                       PriorHeightView<Scalar>* view) {
+                       PriorHeightView<Scalar>* view, bool box_model = true) {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   Scalar d(0);
   if (!prior_depth(box, prior.height, &d)) return false;
   if (!T_NC.translation().allFinite() || !T_NC.so3().matrix().allFinite() || !std::isfinite(double(psi))) return false;
   Scalar along(0), across(0);
   box_extents(prior, psi, ray_heading(T_NC, box.centre()), &along, &across);
-  const Eigen::Matrix<Scalar, 2, 1> c = box.centre();
+  // The centre from the box model where it settles, else half the extent beyond d on the box centre's ray;
+  // the points at the depth of the object's near part.
+  Vector3 c = (d + Scalar(0.5) * along) * Vector3(box.centre().x(), box.centre().y(), Scalar(1));
+  if (box_model && box_centre(T_NC, box, prior, psi, &c)) d = std::max(Scalar(0.5) * c.z(), c.z() - Scalar(0.5) * along);
   PriorHeightView<Scalar> out;
   out.depth = d;
-  out.centre_N = T_NC * Vector3((d + Scalar(0.5) * along) * c.x(), (d + Scalar(0.5) * along) * c.y(),
-                                d + Scalar(0.5) * along);
+  out.centre_N = T_NC * c;
   for (const auto& xy : features_xy) {
     if (!std::isfinite(double(xy.x())) || !std::isfinite(double(xy.y()))) return false;
     out.points_N.push_back(T_NC * Vector3(d * xy.x(), d * xy.y(), d));

@@ -243,6 +243,10 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
         v.value("width", p.width, positive(), "mean width, m");
         v.value("length", p.length, positive(), "mean length, m");
         v.value("sigma_scale", p.sigma_scale, positive(), "relative spread of the class's heights (scale prior sigma)");
+        v.value("sigma_length", p.sigma_length, non_negative(),
+                "relative spread of the class's lengths at a given height (box factor's shape spread; 0: none)");
+        v.value("sigma_width", p.sigma_width, non_negative(),
+                "relative spread of the class's widths at a given height (box factor's shape spread; 0: none)");
       });
     }
   });

@@ -13,7 +13,8 @@
 // points P_O (Euclidean<3>, eliminated by the Schur complement). v = [v_psi, v_NO] with the dynamics and
 // constant-velocity models (KinematicFactor), [omega, v_O] with CTRV (CtrvKinematicFactor).
 // Factors: object features (Huber) on (caller's body pose, x_k, s, P_O); the box (object/box_factor.hpp) on (body pose, x_k, s)
-// when the box is not truncated; the heading (object/heading_factor.hpp: no velocity across the heading) on
+// when the box is not truncated, its covariance widened by the class's length and width spread (shape spread,
+// set at the current estimate when add_to_problem builds it); the heading (object/heading_factor.hpp: no velocity across the heading) on
 // (x_k, v_k); kinematic and dynamics between consecutive keyframes; the class's scale
 // prior; a weak shape prior per point (P_O within about point_prior_sigma of its initial value: keeps points
 // seen without relative motion determined); a gauge prior on the first state until the first
@@ -23,8 +24,10 @@
 //
 // Lifecycle:
 // - Entering: an object with a class prior is initialised after init_views consecutive keyframes with a
-//   box (prior height model, object/prior_height.hpp): centres from d = h / (y2 - y1), velocity fitted to
-//   them, psi = atan2(v_n, v_e) or from the box when slower than still_speed.
+//   box (object/prior_height.hpp): centres where the class's 3-D box projects onto the boxes (box_centre) or,
+//   when any of those boxes is truncated, on the box-centre rays beyond d = h / (y2 - y1) (the prior height
+//   model), in all views alike; velocity fitted to them, psi = atan2(v_n, v_e) or from the box when slower
+//   than still_speed.
 // - Occlusion and leaving: a keyframe without the object's observation gets a predicted state tied only by
 //   the motion model; after max_missed such keyframes in a row the object is dropped (its states finalised).
 //   A keyframe with a box but too few features keeps the box factor. States stay finite: a solve that
@@ -449,13 +452,18 @@ class ObjectTracker {
     std::vector<Eigen::Vector3d> centres;
     std::vector<double> times;
     std::vector<object::PriorHeightView<double>> pviews(views.size());
+    // The box model in all views or in none: its start and the prior-height start differ by 0.3-0.4 m,
+    // which a mix would put into the velocity fitted across the views (docs/objects.md).
+    const bool box_model = std::none_of(views.begin(), views.end(), [](const View& v) { return v.obs.truncated; });
     auto compute = [&](double psi) {
       centres.clear();
       times.clear();
       for (std::size_t i = 0; i < views.size(); ++i) {
         std::vector<Eigen::Vector2d> xy;
         for (const auto& f : views[i].obs.features) xy.push_back(f.xy);
-        if (!object::prior_height_view(views[i].T_NC, views[i].obs.box, prior, psi, xy, &pviews[i])) return false;
+        if (!object::prior_height_view(views[i].T_NC, views[i].obs.box, prior, psi, xy, &pviews[i], box_model)) {
+          return false;
+        }
         centres.push_back(pviews[i].centre_N);
         times.push_back(views[i].t);
       }
@@ -555,8 +563,11 @@ class ObjectTracker {
         }
       }
       if (st.use_box) {
-        const object::BoxFactor<double> factor(T_BC_, size, st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
-        if (evaluable(factor, std::array<const double*, 3>{st.body_pose, st.x.data(), track.scale.data()})) problem.add_residual(factor, {pose_id, x_ids[k], s_id});
+        object::BoxFactor<double> factor(T_BC_, size, st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
+        const std::array<const double*, 3> blocks{st.body_pose, st.x.data(), track.scale.data()};
+        if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks)) {
+          problem.add_residual(factor, {pose_id, x_ids[k], s_id});
+        }
       }
       if (!is_static) {
         const double dt = k + 1 < track.states.size() ? track.states[k + 1].t - track.states[k].t : 0.0;
@@ -802,12 +813,13 @@ class ObjectTracker {
   void check_revival(Track& track) {
     const State& st = track.states.back();
     if (!st.observed || !st.use_box) return;
-    const object::BoxFactor<double> box(T_BC_, Eigen::Vector3d(track.prior.length, track.prior.width, track.prior.height),
-                                        st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
+    object::BoxFactor<double> box(T_BC_, Eigen::Vector3d(track.prior.length, track.prior.width, track.prior.height),
+                                  st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
     const double* blocks[3] = {st.body_pose, st.x.data(), track.scale.data()};
     double r[3];
     // A held pose behind the camera cannot explain the box at all.
-    const double worst = box.evaluate(blocks, r, nullptr) ? Eigen::Map<Eigen::Vector3d>(r).cwiseAbs().maxCoeff()
+    const double worst = box.set_shape_spread(blocks, track.prior.sigma_length, track.prior.sigma_width) &&
+                                 box.evaluate(blocks, r, nullptr) ? Eigen::Map<Eigen::Vector3d>(r).cwiseAbs().maxCoeff()
                                                           : 2 * options_.revive_gate;
     if (worst <= options_.revive_gate) {
       track.revive_count = 0;
