@@ -19,7 +19,7 @@
 // Shape spread (set_shape_spread): an object's length and width differ from the class's scaled by s (KITTI
 // cars at a given height: 12.5% and 8.5%), which moves the extreme corners: 2-6 px against 1 px of edge noise
 // for a car 10-24 m away seen obliquely (docs/objects.md). Treated as consider parameters, the residual's
-// covariance is Sigma = I + G G^T (whitened units), G = d r / d (l, w) [sigma_l s l, sigma_w s w] through the
+// covariance is Sigma = I + G G^T (whitened units), G = [d r / d l  sigma_l l,  d r / d w  sigma_w w] through the
 // extreme corners (d c / d l = Rz(psi) s (D_x / l, 0, 0), likewise w), evaluated at the current estimate and held
 // within one linearisation like the dynamics factor's covariance; r' = L^-1 r, J' = L^-1 J, Sigma = L L^T.
 
