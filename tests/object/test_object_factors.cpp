@@ -268,9 +268,11 @@ TEST_CASE_TEMPLATE("box factor: zero at the true box, Jacobians, scale and later
 TEST_CASE_TEMPLATE("box factor with the shape spread: whitened by the spread's covariance, Jacobians", S, double, float) {
   // A car 12 m ahead and 2.8 m right, turned 0.7 rad: its near corners, which set the box's bottom and sides, move
   // with its length and width. Boxes of cars whose length and width differ from the class's by the spreads
-  // (12.5%, 8.5%), plus sigma of edge noise: to first order the shaped factor's whitened residual is N(0, I), so
-  // |r|^2 averages 3 (chi-square, 3 dof; over n = 4000 draws its standard error is sqrt(6 / n) = 0.04: bound
-  // 0.25); the unshaped factor sees the spread as noise and averages well above 3.
+  // (12.5%, 8.5%), plus sigma of edge noise: to first order the shaped factor's whitened residual is N(0, I).
+  // Over n = 4000 draws the sample covariance's entries have standard errors sqrt(2 / n) = 0.022 (diagonal) and
+  // sqrt(1 / n) = 0.016: bound 0.1 on each (4.5 and 6 of them, leaving room for the linearisation in l and w);
+  // likewise each standardised residual's mean square is 1. The unshaped factor sees the spread as noise, its
+  // |r|^2 averages well above 3.
   using Vector3 = Eigen::Matrix<S, 3, 1>;
   Eigen::Matrix<S, 3, 3> R_BC;
   R_BC << S(0), S(0), S(1), S(-1), S(0), S(0), S(0), S(-1), S(0);
@@ -290,7 +292,9 @@ TEST_CASE_TEMPLATE("box factor with the shape spread: whitened by the spread's c
   std::mt19937 rng(3);
   std::normal_distribution<double> n01(0.0, 1.0);
   const int n = 4000;
-  double sum_shaped = 0, sum_plain = 0;
+  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d standardised_square = Eigen::Vector3d::Zero();
+  double sum_plain = 0;
   for (int draw = 0; draw < n; ++draw) {
     const Vector3 true_size(size.x() * S(1 + double(sigma_length) * n01(rng)), size.y() * S(1 + double(sigma_width) * n01(rng)),
                             size.z());
@@ -312,12 +316,19 @@ TEST_CASE_TEMPLATE("box factor with the shape spread: whitened by the spread's c
     REQUIRE(shaped.set_shape_spread(blocks, sigma_length, sigma_width));
     S r[3] = {};
     REQUIRE(shaped.evaluate(blocks, r, nullptr));
-    sum_shaped += double(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    const Eigen::Vector3d whitened = Eigen::Matrix<S, 3, 1>(r[0], r[1], r[2]).template cast<double>();
+    second_moment += whitened * whitened.transpose();
+    REQUIRE(shaped.standardised_residuals(blocks, r));
+    standardised_square += Eigen::Matrix<S, 3, 1>(r[0], r[1], r[2]).template cast<double>().cwiseAbs2();
     REQUIRE(plain.evaluate(blocks, r, nullptr));
     sum_plain += double(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
   }
-  MESSAGE("mean |r|^2: shaped " << sum_shaped / n << ", plain " << sum_plain / n);
-  CHECK(std::abs(sum_shaped / n - 3.0) < 0.25);
+  second_moment /= n;
+  standardised_square /= n;
+  MESSAGE("shaped: second moment of the whitened residual\n" << second_moment << "\nstandardised mean squares "
+          << standardised_square.transpose() << "; plain: mean |r|^2 " << sum_plain / n);
+  CHECK((second_moment - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < 0.1);
+  CHECK((standardised_square - Eigen::Vector3d::Ones()).cwiseAbs().maxCoeff() < 0.1);
   CHECK(sum_plain / n > 6.0);
   // Jacobians with the weight held (set at the estimate, evaluated beside it): the bound as in the test above.
   object::BoxFactor<S> factor(T_BC, size, S(0.2), S(-0.02), S(0.5), S(0.1), sigma);
@@ -326,12 +337,16 @@ TEST_CASE_TEMPLATE("box factor with the shape spread: whitened by the spread's c
   CHECK(test::residual_jacobian_error(factor, {pose, object_off, scale},
                                       {&solver::PoseManifold::plus<S>, &solver::Euclidean<4>::plus<S>,
                                        &solver::Euclidean<1>::plus<S>}) <= test::jacobian_tolerance<S>() * S(1000));
-  // Zero spreads leave the factor as it was.
+  // Zero spreads leave the factor as it was, residual and Jacobians.
   object::BoxFactor<S> unshaped(T_BC, size, S(0.2), S(-0.02), S(0.5), S(0.1), sigma);
   const object::BoxFactor<S> reference = unshaped;
   REQUIRE(unshaped.set_shape_spread(blocks, S(0), S(0)));
-  S a[3] = {}, b[3] = {};
-  REQUIRE(unshaped.evaluate(blocks, a, nullptr));
-  REQUIRE(reference.evaluate(blocks, b, nullptr));
+  S a[3] = {}, b[3] = {}, Ja[3][18] = {}, Jb[3][18] = {};
+  S* ja[3] = {Ja[0], Ja[1], Ja[2]};
+  S* jb[3] = {Jb[0], Jb[1], Jb[2]};
+  REQUIRE(unshaped.evaluate(blocks, a, ja));
+  REQUIRE(reference.evaluate(blocks, b, jb));
   for (int i = 0; i < 3; ++i) CHECK(a[i] == b[i]);
+  for (int k = 0; k < 3; ++k)
+    for (int i = 0; i < 18; ++i) CHECK(Ja[k][i] == Jb[k][i]);
 }

@@ -17,11 +17,13 @@
 // and d (x, y) / d c, d (x, y) / d (body pose) from camera::BodyPointObservation.
 //
 // Shape spread (set_shape_spread): an object's length and width differ from the class's scaled by s (KITTI
-// cars at a given height: 12.5% and 8.5%), which moves the extreme corners: 2-6 px against 1 px of edge noise
+// cars at a given height: 12.5% and 8.5%), which moves the extreme corners: up to 6 px against 1 px of edge noise
 // for a car 10-24 m away seen obliquely (docs/objects.md). Treated as consider parameters, the residual's
 // covariance is Sigma = I + G G^T (whitened units), G = [d r / d l  sigma_l l,  d r / d w  sigma_w w] through the
-// extreme corners (d c / d l = Rz(psi) s (D_x / l, 0, 0), likewise w), evaluated at the current estimate and held
-// within one linearisation like the dynamics factor's covariance; r' = L^-1 r, J' = L^-1 J, Sigma = L L^T.
+// extreme corners (d c / d l = Rz(psi) s (D_x / l, 0, 0), likewise w), evaluated at the estimate the factor is
+// built at and held through the solve, like the dynamics factor's covariance; r' = L^-1 r, J' = L^-1 J, Sigma =
+// L L^T. (An object's length and width error is the same in every keyframe; each keyframe's factor takes it as
+// independent, which estimating the object's own l and w would not.)
 
 #include <Eigen/Cholesky>
 
@@ -86,6 +88,19 @@ class BoxFactor {
     const Matrix3 W = llt.matrixL().solve(Matrix3::Identity());
     if (!W.allFinite()) return false;
     W_ = W;
+    deviations_ = Sigma.diagonal().cwiseSqrt();
+    return true;
+  }
+
+  // Each residual over its own standard deviation (sqrt(Sigma_ii), 1 without a shape spread): a gate in
+  // sigmas. evaluate's residual L^-1 r is not one: its rows after the first are conditioned on those before.
+  bool standardised_residuals(const Scalar* const* blocks, Scalar* residual) const {
+    const Matrix3 R = rotation(blocks[1][3]);
+    int extreme[4];
+    Scalar value[4];
+    if (!extremes(blocks, R, extreme, value)) return false;
+    Eigen::Map<Vector3> r_out(residual);
+    r_out = unweighted(value).cwiseQuotient(deviations_);
     return true;
   }
 
@@ -97,8 +112,7 @@ class BoxFactor {
     Scalar value[4];
     if (!extremes(blocks, R, extreme, value)) return false;
     Eigen::Map<Vector3> r_out(residual);
-    r_out = W_ * Vector3(value[2] - y1_ * inv_sigma_, value[3] - y2_ * inv_sigma_,
-                         Scalar(0.5) * (value[0] + value[1]) - xc_ * inv_sigma_);
+    r_out = W_ * unweighted(value);
     if (!jacobians) return true;
     // Rows of the whitened (x, y) Jacobians of each extreme corner.
     Eigen::Matrix<Scalar, 1, 6> J_pose[4];
@@ -139,6 +153,11 @@ class BoxFactor {
   }
 
  private:
+  // The residual whitened by the edge noise only, from the extremes' whitened coordinates.
+  Vector3 unweighted(const Scalar value[4]) const {
+    return Vector3(value[2] - y1_ * inv_sigma_, value[3] - y2_ * inv_sigma_, Scalar(0.5) * (value[0] + value[1]) - xc_ * inv_sigma_);
+  }
+
   static Matrix3 rotation(Scalar psi) {
     using std::cos;
     using std::sin;
@@ -167,7 +186,8 @@ class BoxFactor {
   }
 
   camera::BodyPointObservation<Scalar> observation_;
-  Matrix3 W_ = Matrix3::Identity();  // L^-1 of the shape spread's covariance (identity: none)
+  Matrix3 W_ = Matrix3::Identity();           // L^-1 of the shape spread's covariance (identity: none)
+  Vector3 deviations_ = Vector3::Ones();      // sqrt(Sigma_ii)
   Scalar inv_sigma_;
   Scalar y1_, y2_, xc_;
   std::array<Vector3, 8> corners_;

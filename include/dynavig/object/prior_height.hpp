@@ -236,6 +236,7 @@ struct PriorHeightView {
   Scalar depth = Scalar(0);
   Eigen::Matrix<Scalar, 3, 1> centre_N = Eigen::Matrix<Scalar, 3, 1>::Zero();
   std::vector<Eigen::Matrix<Scalar, 3, 1>> points_N;  // d [x_k, y_k, 1] in C, moved into N
+  bool box_model = false;  // the centre is box_centre's (else on the box centre's ray beyond d)
 };
 
 // Applies the model to one keyframe's observation, with heading psi for the centre offset; box_model false
@@ -254,8 +255,9 @@ bool prior_height_view(const SE3<Scalar>& T_NC, const NormalizedBox<Scalar>& box
   // The centre from the box model where it settles, else half the extent beyond d on the box centre's ray;
   // the points at the depth of the object's near part.
   Vector3 c = (d + Scalar(0.5) * along) * Vector3(box.centre().x(), box.centre().y(), Scalar(1));
-  if (box_model && box_centre(T_NC, box, prior, psi, &c)) d = std::max(Scalar(0.5) * c.z(), c.z() - Scalar(0.5) * along);
   PriorHeightView<Scalar> out;
+  out.box_model = box_model && box_centre(T_NC, box, prior, psi, &c);
+  if (out.box_model) d = std::max(Scalar(0.5) * c.z(), c.z() - Scalar(0.5) * along);
   out.depth = d;
   out.centre_N = T_NC * c;
   for (const auto& xy : features_xy) {

@@ -452,10 +452,11 @@ class ObjectTracker {
     std::vector<Eigen::Vector3d> centres;
     std::vector<double> times;
     std::vector<object::PriorHeightView<double>> pviews(views.size());
-    // The box model in all views or in none: its start and the prior-height start differ by 0.3-0.4 m,
-    // which a mix would put into the velocity fitted across the views (docs/objects.md).
-    const bool box_model = std::none_of(views.begin(), views.end(), [](const View& v) { return v.obs.truncated; });
-    auto compute = [&](double psi) {
+    // The box model in all views or in none (a truncated box, or one where it does not settle): its start and
+    // the prior-height start differ by 0.3-0.4 m, which a mix would put into the velocity fitted across the
+    // views (docs/objects.md).
+    const bool untruncated = std::none_of(views.begin(), views.end(), [](const View& v) { return v.obs.truncated; });
+    auto compute_with = [&](double psi, bool box_model) {
       centres.clear();
       times.clear();
       for (std::size_t i = 0; i < views.size(); ++i) {
@@ -468,6 +469,11 @@ class ObjectTracker {
         times.push_back(views[i].t);
       }
       return true;
+    };
+    auto compute = [&](double psi) {
+      if (!compute_with(psi, untruncated)) return false;
+      const bool mixed = std::any_of(pviews.begin(), pviews.end(), [](const auto& v) { return !v.box_model; });
+      return untruncated && mixed ? compute_with(psi, false) : true;
     };
     Eigen::Vector3d v_N = Eigen::Vector3d::Zero();
     if (!compute(box_yaw) || !object::fit_velocity(centres, times, &v_N)) return;
@@ -819,8 +825,9 @@ class ObjectTracker {
     double r[3];
     // A held pose behind the camera cannot explain the box at all.
     const double worst = box.set_shape_spread(blocks, track.prior.sigma_length, track.prior.sigma_width) &&
-                                 box.evaluate(blocks, r, nullptr) ? Eigen::Map<Eigen::Vector3d>(r).cwiseAbs().maxCoeff()
-                                                          : 2 * options_.revive_gate;
+                                 box.standardised_residuals(blocks, r)
+                             ? Eigen::Map<Eigen::Vector3d>(r).cwiseAbs().maxCoeff()
+                             : 2 * options_.revive_gate;
     if (worst <= options_.revive_gate) {
       track.revive_count = 0;
       return;
