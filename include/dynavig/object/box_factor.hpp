@@ -63,20 +63,16 @@ class BoxFactor {
   // Takes the relative spreads of length and width at the class's height into the residual's covariance, at
   // the state blocks (see above). False (factor unchanged) where the box cannot be evaluated there.
   bool set_shape_spread(const Scalar* const* blocks, Scalar sigma_length, Scalar sigma_width) {
-    const Matrix3 R = rotation(blocks[1][3]);
-    const Eigen::Map<const Vector3> p_NO(blocks[1]);
-    const Scalar s = blocks[2][0];
-    int extreme[4];
-    Scalar value[4];
-    if (!extremes(blocks, R, extreme, value)) return false;
+    Extremes x;
+    if (!extremes(blocks, &x)) return false;
     Eigen::Matrix<Scalar, 2, 2> G_e[4];  // per extreme: rows of d (x, y) / d (l, w), times the spreads
     for (int e = 0; e < 4; ++e) {
-      const Vector3& D = corners_[extreme[e]];
+      const Vector3& D = corners_[x.index[e]];
       Scalar r[2];
       Eigen::Matrix<Scalar, 2, 3> J_PN;
-      if (!observation_.evaluate(blocks[0], Vector3(R * (s * D) + p_NO), r, nullptr, &J_PN)) return false;
-      G_e[e].col(0) = J_PN * (R * Vector3(s * D.x() * sigma_length, Scalar(0), Scalar(0)));
-      G_e[e].col(1) = J_PN * (R * Vector3(Scalar(0), s * D.y() * sigma_width, Scalar(0)));
+      if (!observation_.evaluate(blocks[0], corner_N(x, e), r, nullptr, &J_PN)) return false;
+      G_e[e].col(0) = J_PN * (x.R * Vector3(x.s * D.x() * sigma_length, Scalar(0), Scalar(0)));
+      G_e[e].col(1) = J_PN * (x.R * Vector3(Scalar(0), x.s * D.y() * sigma_width, Scalar(0)));
     }
     Eigen::Matrix<Scalar, 3, 2> G;
     G.row(0) = G_e[2].row(1);
@@ -95,42 +91,36 @@ class BoxFactor {
   // Each residual over its own standard deviation (sqrt(Sigma_ii), 1 without a shape spread): a gate in
   // sigmas. evaluate's residual L^-1 r is not one: its rows after the first are conditioned on those before.
   bool standardised_residuals(const Scalar* const* blocks, Scalar* residual) const {
-    const Matrix3 R = rotation(blocks[1][3]);
-    int extreme[4];
-    Scalar value[4];
-    if (!extremes(blocks, R, extreme, value)) return false;
+    Extremes x;
+    if (!extremes(blocks, &x)) return false;
     Eigen::Map<Vector3> r_out(residual);
-    r_out = unweighted(value).cwiseQuotient(deviations_);
+    r_out = unweighted(x.value).cwiseQuotient(deviations_);
     return true;
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const Matrix3 R = rotation(blocks[1][3]);
-    const Eigen::Map<const Vector3> p_NO(blocks[1]);
-    const Scalar s = blocks[2][0];
-    int extreme[4];
-    Scalar value[4];
-    if (!extremes(blocks, R, extreme, value)) return false;
+    Extremes x;
+    if (!extremes(blocks, &x)) return false;
     Eigen::Map<Vector3> r_out(residual);
-    r_out = W_ * unweighted(value);
+    r_out = W_ * unweighted(x.value);
     if (!jacobians) return true;
     // Rows of the whitened (x, y) Jacobians of each extreme corner.
     Eigen::Matrix<Scalar, 1, 6> J_pose[4];
     Eigen::Matrix<Scalar, 1, 4> J_object[4];
     Scalar J_scale[4];
     for (int e = 0; e < 4; ++e) {
-      const Vector3 D = corners_[extreme[e]];
-      const Vector3 Q = s * D;
+      const Vector3 D = corners_[x.index[e]];
+      const Vector3 Q = x.s * D;
       Scalar r[2];
       Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor> Jp;
       Eigen::Matrix<Scalar, 2, 3> J_PN;
-      if (!observation_.evaluate(blocks[0], Vector3(R * Q + p_NO), r, Jp.data(), &J_PN)) return false;
+      if (!observation_.evaluate(blocks[0], corner_N(x, e), r, Jp.data(), &J_PN)) return false;
       const int row = e / 2;
       const Eigen::Matrix<Scalar, 1, 3> J_c = J_PN.row(row);
       J_pose[e] = Jp.row(row);
       J_object[e].template head<3>() = J_c;
-      J_object[e](3) = J_c * (R * Vector3(-Q.y(), Q.x(), Scalar(0)));
-      J_scale[e] = J_c * (R * D);
+      J_object[e](3) = J_c * (x.R * Vector3(-Q.y(), Q.x(), Scalar(0)));
+      J_scale[e] = J_c * (x.R * D);
     }
     const Scalar h = Scalar(0.5);
     if (jacobians[0]) {
@@ -153,6 +143,17 @@ class BoxFactor {
   }
 
  private:
+  // The object's rotation, position and scale at a state, and its corners extreme in x (min, max) and y (min,
+  // max) with their whitened coordinates: observation_ observes (0, 0), so its whitened residual is (x, y) /
+  // sigma of the corner.
+  struct Extremes {
+    Matrix3 R;
+    Vector3 p_NO;
+    Scalar s;
+    int index[4];
+    Scalar value[4];
+  };
+
   // The residual whitened by the edge noise only, from the extremes' whitened coordinates.
   Vector3 unweighted(const Scalar value[4]) const {
     return Vector3(value[2] - y1_ * inv_sigma_, value[3] - y2_ * inv_sigma_, Scalar(0.5) * (value[0] + value[1]) - xc_ * inv_sigma_);
@@ -167,23 +168,25 @@ class BoxFactor {
     return R;
   }
 
-  // The corners extreme in x (min, max) and y (min, max) and their whitened coordinates: observation_ observes
-  // (0, 0), so its whitened residual is (x, y) / sigma of the corner.
-  bool extremes(const Scalar* const* blocks, const Matrix3& R, int extreme[4], Scalar value[4]) const {
-    const Eigen::Map<const Vector3> p_NO(blocks[1]);
-    const Scalar s = blocks[2][0];
-    for (int e = 0; e < 4; ++e) extreme[e] = -1, value[e] = Scalar(0);
+  bool extremes(const Scalar* const* blocks, Extremes* x) const {
+    x->R = rotation(blocks[1][3]);
+    x->p_NO = Eigen::Map<const Vector3>(blocks[1]);
+    x->s = blocks[2][0];
+    for (int e = 0; e < 4; ++e) x->index[e] = -1, x->value[e] = Scalar(0);
     for (int i = 0; i < 8; ++i) {
       Scalar r[2];
-      if (!observation_.evaluate(blocks[0], Vector3(R * (s * corners_[i]) + p_NO), r, nullptr, nullptr)) return false;
+      if (!observation_.evaluate(blocks[0], Vector3(x->R * (x->s * corners_[i]) + x->p_NO), r, nullptr, nullptr)) return false;
       for (int e = 0; e < 4; ++e) {
         const Scalar v = r[e / 2];
-        const bool better = (e % 2 == 0) ? v < value[e] : v > value[e];
-        if (extreme[e] < 0 || better) extreme[e] = i, value[e] = v;
+        const bool better = (e % 2 == 0) ? v < x->value[e] : v > x->value[e];
+        if (x->index[e] < 0 || better) x->index[e] = i, x->value[e] = v;
       }
     }
     return true;
   }
+
+  // Extreme e's corner in N.
+  Vector3 corner_N(const Extremes& x, int e) const { return x.R * (x.s * corners_[x.index[e]]) + x.p_NO; }
 
   camera::BodyPointObservation<Scalar> observation_;
   Matrix3 W_ = Matrix3::Identity();           // L^-1 of the shape spread's covariance (identity: none)

@@ -176,7 +176,6 @@ Scalar yaw_from_velocity(const Eigen::Matrix<Scalar, 3, 1>& v_N, Scalar min_spee
 template <typename Scalar>
 bool box_centre(const SE3<Scalar>& T_NC, const NormalizedBox<Scalar>& box, const ClassPrior<Scalar>& prior, Scalar psi,
                 Eigen::Matrix<Scalar, 3, 1>* centre_C) {
-  using std::abs;
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   Scalar d(0), along(0), across(0);
   if (!prior_depth(box, prior.height, &d) || !std::isfinite(double(psi))) return false;
