@@ -300,3 +300,19 @@ objects:
   revive_gate: 5.0
   # keyframes in a row for revive_gate; >= 1
   revive_keyframes: 2
+  # moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)
+  ground_contact: true
+  # the road under objects, from the ego's keyframes (object/road_surface.hpp)
+  road:
+    # body (IMU) origin above the road, m (KITTI: 0.93); >= 0
+    body_height: 0.93
+    # road roughness and ego height error, m; > 0
+    sigma_height: 0.05
+    # the body's tilt against the road (suspension, crossfall), rad: grows the deviation with distance; >= 0
+    sigma_attitude: 0.01
+    # the road grade's change per metre, 1/m (0.0015: roads designed for 50 km/h); >= 0
+    curvature: 0.0015
+    # no road height farther than this from every ego sample, m; > 0
+    max_distance: 60.0
+    # ego keyframes kept as road samples; >= 1
+    max_samples: 400

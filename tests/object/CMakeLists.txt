@@ -1,3 +1,4 @@
 dynavig_add_test(test_object_factors SOURCES test_object_factors.cpp)
 dynavig_add_test(test_motion_state SOURCES test_motion_state.cpp)
 dynavig_add_test(test_prior_height SOURCES test_prior_height.cpp)
+dynavig_add_test(test_road_surface SOURCES test_road_surface.cpp)

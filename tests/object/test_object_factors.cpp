@@ -7,6 +7,7 @@
 
 #include "dynavig/object/box_factor.hpp"
 #include "dynavig/object/ctrv_factor.hpp"
+#include "dynavig/object/ground_factor.hpp"
 #include "dynavig/object/heading_factor.hpp"
 #include "dynavig/object/motion_factors.hpp"
 #include "dynavig/lie/pose4.hpp"
@@ -198,6 +199,25 @@ TEST_CASE_TEMPLATE("heading factor: zero along the heading, the lateral speed ac
                                           {&solver::Euclidean<4>::plus<S>, &solver::Euclidean<4>::plus<S>}) <=
             test::jacobian_tolerance<S>());
     }
+  }
+}
+
+TEST_CASE_TEMPLATE("ground-contact factor: zero with the box's bottom on the road, Jacobians", S, double, float) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const double h = 1.5 + 0.3 * u(rng), s = 1 + 0.2 * u(rng), z_road = 3 * u(rng), sigma = 0.1 + 0.05 * u(rng);
+    const double lift = 0.2 * u(rng);  // bottom this far above the road
+    const std::vector<S> x = {S(20 * u(rng)), S(20 * u(rng)), S(z_road + 0.5 * s * h + lift), S(3 * u(rng))};
+    const std::vector<S> scale = {S(s)};
+    const object::GroundContactFactor<S> factor{S(h), S(z_road), S(sigma)};
+    const S* blocks[2] = {x.data(), scale.data()};
+    S r[1] = {S(0)};
+    REQUIRE(factor.evaluate(blocks, r, nullptr));
+    // Rounding of heights ~ 4 m in float (~5e-7 m) over sigma >= 0.05.
+    CHECK(std::abs(r[0] - S(lift / sigma)) <= (std::is_same<S, double>::value ? S(1e-12) : S(2e-5)));
+    CHECK(test::residual_jacobian_error(factor, {x, scale}, {&solver::Euclidean<4>::plus<S>, &solver::Euclidean<1>::plus<S>}) <=
+          test::jacobian_tolerance<S>());
   }
 }
 

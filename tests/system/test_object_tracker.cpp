@@ -12,10 +12,11 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-test::ObjectScene base_scene(const sim::Profile& ego_speed, const sim::Profile& ego_yaw_rate) {
+test::ObjectScene base_scene(const sim::Profile& ego_speed, const sim::Profile& ego_yaw_rate, const sim::Terrain& terrain = {}) {
   test::ObjectScene scene;
   scene.T_BC = test::sim_T_BC();
   scene.K = test::sim_intrinsics();
+  scene.terrain = terrain;
   scene.ego = sim::EgoTrajectory(Eigen::Vector2d::Zero(), 0.0, ego_yaw_rate, ego_speed, scene.terrain, 0.93, 30.0);
   return scene;
 }
@@ -23,10 +24,10 @@ test::ObjectScene base_scene(const sim::Profile& ego_speed, const sim::Profile& 
 // The ego brakes from 8 to 4 m/s and speeds up again while weaving (yaw-rate pulses of 0.1 rad/s); a car
 // (h 1.45 m: true scale 1.45 / 1.52 = 0.954) on a side road 30 m ahead and 14 m right drives towards the
 // ego's road, turns right onto it (radius 8 m) and accelerates from 3 to 9 m/s.
-test::ObjectScene turning_scene() {
+test::ObjectScene turning_scene(const sim::Terrain& terrain = {}) {
   sim::Profile yaw_rate(0.0);
   yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
-  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
+  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate, terrain);
   scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(30.0, -14.0), 0.5 * kPi,
                                                    {{6.0, 0.0}, {0.5 * kPi * 8.0, -1.0 / 8.0}, {200.0, 0.0}}));
   sim::ObjectTrack car;
@@ -89,6 +90,51 @@ TEST_CASE("accelerating and turning car: dynamics model vs constant velocity vs 
   std::printf("mean RPE_R (deg/m): dynamics %.3f, constant velocity %.3f, CTRV %.3f\n", rpe_r_sum[0] / 5, rpe_r_sum[1] / 5,
               rpe_r_sum[2] / 5);
   CHECK(rpe_r_sum[0] < rpe_r_sum[1]);
+}
+
+TEST_CASE("scale converges for cars taller and lower than the prior, on a flat road and over a hill") {
+  // Cars of the class's proportions (3.91 x 1.62 x 1.52 m) scaled to 1.70 m and 1.34 m tall (true scale 1.118 and
+  // 0.882, 1.4 sigma of the class's height spread off the prior) drive the turning car's route, seen for 5 s; the
+  // road flat, or over a 3 m hill (the urban scenario's: tanh over 30 m, 5% grade at x = 25 m, between the ego's
+  // start and the car's turn). Bound: the issue's, final scale error below 10%, and ATE within the turning car's
+  // 1.5 m. Without the ground-contact factor the scale stays near its prior (9-15% off, measured); with it the
+  // bottom's height on the road fixes the depth: sigma_g d / h_c of depth per state (h_c = 1.65 m), ~1.5 m at 12 m
+  // for sigma_g 0.2 m, over the 50 states seen ~0.2 m, 1-2% of the depth (docs/objects.md: measured).
+  double error_sum[2] = {0, 0};
+  for (const double amplitude : {0.0, 3.0}) {
+    for (const double h : {1.70, 1.34}) {
+      sim::Terrain hill;
+      hill.amplitude = amplitude, hill.s0 = 25.0, hill.length = 30.0;
+      auto scene = turning_scene(hill);
+      sim::ObjectTrack car = scene.objects[0].track;
+      car.h = h, car.l = 3.91 * h / 1.52, car.w = 1.62 * h / 1.52;
+      scene.objects[0] = test::make_sim_object(1, car, object::ObjectClass::kCar, 60, 11);
+      for (const bool ground : {true, false}) {
+        auto options = options_for(scene, system::ObjectMotionModel::kDynamics);
+        options.ground_contact = ground;
+        for (unsigned seed = 1; seed <= 3; ++seed) {
+          test::RunSpec spec;
+          spec.frames = 50;
+          spec.seed = seed;
+          const auto result = test::run_tracker(scene, options, spec);
+          REQUIRE(result.estimates.count(1));
+          const auto& est = result.estimates.at(1);
+          const auto e = test::track_errors(scene, scene.objects[0], est, 1.52);
+          std::printf("car h %.2f m, hill %.0f m, ground contact %s, seed %u: ATE %.3f m, scale %.3f (error %.2f%%)\n", h, amplitude,
+                      ground ? "on" : "off", seed, e.metrics.ate.rmse, est.back().scale, e.final_scale_error_percent);
+          CHECK(result.all_finite);
+          CHECK(result.failed_solves == 0);
+          CHECK(e.duration >= 3.0);
+          error_sum[ground] += e.final_scale_error_percent;
+          if (!ground) continue;  // measured, not bounded
+          CHECK(e.final_scale_error_percent < 10.0);
+          CHECK(e.metrics.ate.rmse < 1.5);
+        }
+      }
+    }
+  }
+  std::printf("mean final scale error: ground contact %.2f%%, without %.2f%%\n", error_sum[1] / 12, error_sum[0] / 12);
+  CHECK(error_sum[1] < error_sum[0]);
 }
 
 TEST_CASE("a car moving with the camera: pixel noise does not shrink its scale with scale-normalised motion") {

@@ -296,6 +296,19 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
           "a static object whose box is off by more than this many sigmas in revive_keyframes keyframes in a row "
           "moves again");
   v.value("revive_keyframes", o.revive_keyframes, at_least(1), "keyframes in a row for revive_gate");
+  v.value("ground_contact", o.ground_contact, any_value(),
+          "moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)");
+  v.group("road", "the road under objects, from the ego's keyframes (object/road_surface.hpp)", [&] {
+    object::RoadSurfaceOptions<double>& r = o.road;
+    v.value("body_height", r.body_height, non_negative(), "body (IMU) origin above the road, m (KITTI: 0.93)");
+    v.value("sigma_height", r.sigma_height, positive(), "road roughness and ego height error, m");
+    v.value("sigma_attitude", r.sigma_attitude, non_negative(),
+            "the body's tilt against the road (suspension, crossfall), rad: grows the deviation with distance");
+    v.value("curvature", r.curvature, non_negative(),
+            "the road grade's change per metre, 1/m (0.0015: roads designed for 50 km/h)");
+    v.value("max_distance", r.max_distance, positive(), "no road height farther than this from every ego sample, m");
+    v.value("max_samples", r.max_samples, at_least(1), "ego keyframes kept as road samples");
+  });
 }
 
 template <typename V>

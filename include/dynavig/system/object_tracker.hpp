@@ -14,8 +14,10 @@
 // constant-velocity models (KinematicFactor), [omega, v_O] with CTRV (CtrvKinematicFactor).
 // Factors: object features (Huber) on (caller's body pose, x_k, s, P_O); the box (object/box_factor.hpp) on (body pose, x_k, s)
 // when the box is not truncated, its covariance widened by the class's length and width spread (shape spread,
-// set at the current estimate when add_to_problem builds it); the heading (object/heading_factor.hpp: no velocity across the heading) on
-// (x_k, v_k); kinematic and dynamics between consecutive keyframes; the class's scale
+// set at the current estimate when add_to_problem builds it); the ground contact (object/ground_factor.hpp: the box's
+// bottom on the road, object/road_surface.hpp, from the keyframes' body poses) on (x_k, s); the heading
+// (object/heading_factor.hpp: no velocity across the heading) on (x_k, v_k); kinematic and dynamics between
+// consecutive keyframes; the class's scale
 // prior; a weak shape prior per point (P_O within about point_prior_sigma of its initial value: keeps points
 // seen without relative motion determined); a gauge prior on the first state until the first
 // marginalisation (origin and yaw of O relative to its points are otherwise free).
@@ -44,7 +46,7 @@
 //   (which its prior keeps near 1), instead of drifting along the gauge.
 // - Window slide: the oldest keyframe's object states are marginalised (solver/marginalization.hpp) into a
 //   linear prior on the next keyframe's states and the scale, from the factors touching them (motion and
-//   heading factors, that keyframe's box, the previous prior), with the caller's body pose held. That
+//   heading factors, that keyframe's box and ground contact, the previous prior), with the caller's body pose held. That
 //   keyframe's features are left out (see add_track): with one eliminated block per residual they could
 //   only enter with their points held, and held points fix the object's depth at its current value. The
 //   information the oldest keyframe carried about the object's motion and scale is kept rather than
@@ -64,11 +66,13 @@
 #include "dynavig/lie/pose4.hpp"
 #include "dynavig/object/box_factor.hpp"
 #include "dynavig/object/ctrv_factor.hpp"
+#include "dynavig/object/ground_factor.hpp"
 #include "dynavig/object/heading_factor.hpp"
 #include "dynavig/object/motion_factors.hpp"
 #include "dynavig/object/motion_state.hpp"
 #include "dynavig/object/object_feature_factor.hpp"
 #include "dynavig/object/prior_height.hpp"
+#include "dynavig/object/road_surface.hpp"
 #include "dynavig/object/scale_prior_factor.hpp"
 #include "dynavig/solver/manifold.hpp"
 #include "dynavig/solver/marginalization.hpp"
@@ -150,6 +154,10 @@ struct ObjectTrackerOptions {
   int align_states = 5;
   double revive_gate = 5.0;
   int revive_keyframes = 2;
+  // Ground contact (object/ground_factor.hpp): each moving object's box bottom on the road the ego has driven
+  // (object/road_surface.hpp: the keyframes' body poses, the window's and those that left it).
+  bool ground_contact = true;
+  object::RoadSurfaceOptions<double> road;
 };
 
 struct ObjectEstimate {
@@ -262,6 +270,7 @@ class ObjectTracker {
     for (auto& [id, views] : pending_) {
       while (!views.empty() && views.front().frame == frame) views.erase(views.begin());
     }
+    add_road_sample(keyframes_.front().body_pose, &road_history_);
     keyframes_.pop_front();
   }
 
@@ -358,6 +367,17 @@ class ObjectTracker {
     return T_NB * T_BC_;
   }
   static Pose4d pose_of(const std::array<double, 4>& x) { return Pose4d(Eigen::Vector3d(x[0], x[1], x[2]), x[3]); }
+
+  // The road so far: the samples of keyframes that left the window, and the window's at their current estimates.
+  object::RoadSurface<double> road_now() const {
+    object::RoadSurface<double> road = road_history_;
+    for (const auto& kf : keyframes_) add_road_sample(kf.body_pose, &road);
+    return road;
+  }
+  static void add_road_sample(const double* body_pose, object::RoadSurface<double>* road) {
+    const Eigen::Quaterniond q_NB(body_pose[6], body_pose[3], body_pose[4], body_pose[5]);
+    road->add(Eigen::Vector3d(body_pose[0], body_pose[1], body_pose[2]), q_NB.normalized() * Eigen::Vector3d::UnitZ());
+  }
 
   double camera_baseline() const {
     if (keyframes_.size() < 2) return 0.0;
@@ -545,6 +565,7 @@ class ObjectTracker {
     }
     const solver::Loss<double> huber = solver::Loss<double>::huber(options_.huber);
     const Eigen::Vector3d size(track.prior.length, track.prior.width, track.prior.height);
+    const object::RoadSurface<double> road = road_now();
     const std::size_t n_obs = only_front ? 1 : n;
     for (std::size_t k = 0; k < n_obs; ++k) {
       State& st = track.states[k];
@@ -574,6 +595,10 @@ class ObjectTracker {
         if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks)) {
           problem.add_residual(factor, {pose_id, x_ids[k], s_id});
         }
+      }
+      double z_ground = 0, sigma_ground = 0;
+      if (!is_static && options_.ground_contact && road.height_at(Eigen::Vector2d(st.x[0], st.x[1]), &z_ground, &sigma_ground)) {
+        problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground, sigma_ground), {x_ids[k], s_id});
       }
       if (!is_static) {
         const double dt = k + 1 < track.states.size() ? track.states[k + 1].t - track.states[k].t : 0.0;
@@ -862,6 +887,7 @@ class ObjectTracker {
   ObjectTrackerOptions options_;
   SE3d T_BC_;
   std::deque<KeyframeRef> keyframes_;
+  object::RoadSurface<double> road_history_{options_.road};
   std::map<int, Track> tracks_;  // map: nodes (and the blocks inside them) keep their addresses
   std::map<int, std::vector<View>> pending_;
   std::vector<ObjectEstimate> finished_;
