@@ -302,6 +302,9 @@ objects:
   revive_keyframes: 2
   # moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)
   ground_contact: true
+  # the camera's pitch error against the road, rad: the ground contact's deviation grows by it times the
+  # range; >= 0
+  ground_sigma_pitch: 0.01
   # the road under objects, from the ego's keyframes (object/road_surface.hpp)
   road:
     # body (IMU) origin above the road, m (KITTI: 0.93); >= 0

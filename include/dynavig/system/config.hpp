@@ -298,6 +298,8 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
   v.value("revive_keyframes", o.revive_keyframes, at_least(1), "keyframes in a row for revive_gate");
   v.value("ground_contact", o.ground_contact, any_value(),
           "moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)");
+  v.value("ground_sigma_pitch", o.ground_sigma_pitch, non_negative(),
+          "the camera's pitch error against the road, rad: the ground contact's deviation grows by it times the range");
   v.group("road", "the road under objects, from the ego's keyframes (object/road_surface.hpp)", [&] {
     object::RoadSurfaceOptions<double>& r = o.road;
     v.value("body_height", r.body_height, non_negative(), "body (IMU) origin above the road, m (KITTI: 0.93)");

@@ -15,7 +15,8 @@
 // Factors: object features (Huber) on (caller's body pose, x_k, s, P_O); the box (object/box_factor.hpp) on (body pose, x_k, s)
 // when the box is not truncated, its covariance widened by the class's length and width spread (shape spread,
 // set at the current estimate when add_to_problem builds it); the ground contact (object/ground_factor.hpp: the box's
-// bottom on the road, object/road_surface.hpp, from the keyframes' body poses) on (x_k, s); the heading
+// bottom on the road, object/road_surface.hpp, from the keyframes' body poses; its deviation widened by the camera's
+// pitch error times the object's range at the current estimate) on (x_k, s); the heading
 // (object/heading_factor.hpp: no velocity across the heading) on (x_k, v_k); kinematic and dynamics between
 // consecutive keyframes; the class's scale
 // prior; a weak shape prior per point (P_O within about point_prior_sigma of its initial value: keeps points
@@ -158,6 +159,9 @@ struct ObjectTrackerOptions {
   // (object/road_surface.hpp: the keyframes' body poses, the window's and those that left it).
   bool ground_contact = true;
   object::RoadSurfaceOptions<double> road;
+  // The camera's pitch against the road when it sees the object, rad: the estimate's attitude error, and the
+  // ground truth's in KITTI (label bottoms against the road the ego later drives: 0.1-0.4 m at 20-30 m).
+  double ground_sigma_pitch = 0.01;
 };
 
 struct ObjectEstimate {
@@ -596,9 +600,12 @@ class ObjectTracker {
           problem.add_residual(factor, {pose_id, x_ids[k], s_id});
         }
       }
-      double z_ground = 0, sigma_ground = 0;
-      if (!is_static && options_.ground_contact && road.height_at(Eigen::Vector2d(st.x[0], st.x[1]), &z_ground, &sigma_ground)) {
-        problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground, sigma_ground), {x_ids[k], s_id});
+      double z_ground = 0, sigma_road = 0;
+      if (!is_static && options_.ground_contact && road.height_at(Eigen::Vector2d(st.x[0], st.x[1]), &z_ground, &sigma_road)) {
+        // The camera's pitch error moves the ray to the bottom by range x pitch.
+        const double range = (Eigen::Vector3d(st.x[0], st.x[1], st.x[2]) - camera_pose(st.body_pose).translation()).norm();
+        const double sigma = std::hypot(sigma_road, options_.ground_sigma_pitch * range);
+        problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground, sigma), {x_ids[k], s_id});
       }
       if (!is_static) {
         const double dt = k + 1 < track.states.size() ? track.states[k + 1].t - track.states[k].t : 0.0;
