@@ -50,7 +50,6 @@ class RoadSurface {
     samples_.push_back({p_NB - options_.body_height * n, n});
     if (samples_.size() > static_cast<std::size_t>(options_.max_samples)) samples_.pop_front();
   }
-  void clear() { samples_.clear(); }
   std::size_t size() const { return samples_.size(); }
 
   // The road's height under the horizontal position q and its deviation; false without a sample within
