@@ -218,6 +218,51 @@ TEST_CASE("a parked car becomes static and its points go to the map") {
   CHECK(e.metrics.ate.rmse < 1.5);
 }
 
+TEST_CASE("a car that stands and then drives off: static, then moving again (revival)") {
+  // Standing 45 m ahead, 3.5 m right, until t = 2 s, then off at 2 m/s^2 along the ego's road; the ego brakes and
+  // weaves behind it. The car must be confirmed static while it stands (static_confirm keyframes still), be
+  // revived after it starts (its box leaves the held pose by revive_gate sigmas), hand back its map features,
+  // and stay finite throughout. An estimate carries its track's status when it leaves the window, so "moving
+  // again from t" is the oldest window state at the revival (measured: revived at 3.7 s, 2.9 m after the start;
+  // the window's states from 2.7 s report moving). Bound on the states after it: the turning car's ATE, 1.5 m.
+  sim::Profile yaw_rate(0.0);
+  yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
+  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
+  scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(45.0, -3.5), 0.0, {{200.0, 0.0}}));
+  sim::ObjectTrack car;
+  car.h = 1.45, car.w = 1.7, car.l = 4.2;
+  car.speed = sim::Profile(0.0).ramp(2.0, 3.0, 6.0);
+  scene.objects.push_back(test::make_sim_object(1, car, object::ObjectClass::kCar, 60, 11));
+  test::RunSpec spec;
+  spec.frames = 60;
+  const auto result = test::run_tracker(scene, options_for(scene, system::ObjectMotionModel::kDynamics), spec);
+  REQUIRE(result.estimates.count(1));
+  const auto& est = result.estimates.at(1);
+  CHECK(result.all_finite);
+  CHECK(result.failed_solves == 0);
+  double first_static = -1, revived = -1;
+  for (const auto& e : est) {
+    if (e.status == system::ObjectStatus::kStatic && first_static < 0) first_static = e.t;
+    if (e.status == system::ObjectStatus::kMoving && first_static >= 0 && revived < 0) revived = e.t;
+  }
+  std::printf("stop and go: static from t = %.1f s, moving again from t = %.1f s, %zu points to the map, %zu revoked\n",
+              first_static, revived, result.map_points.size(), result.revoked.size());
+  CHECK(first_static > 0);
+  CHECK(first_static < 2.0);
+  CHECK(revived > 2.0);
+  CHECK(!result.revoked.empty());
+  CHECK(est.back().status == system::ObjectStatus::kMoving);
+  std::vector<system::ObjectEstimate> after;
+  for (const auto& e : est) {
+    if (revived > 0 && e.t >= revived) after.push_back(e);
+  }
+  REQUIRE(after.size() >= 5);
+  const auto e = test::track_errors(scene, scene.objects[0], after, 1.52);
+  std::printf("stop and go: after the revival ATE %.3f m over %zu states, final scale %.3f\n", e.metrics.ate.rmse, after.size(),
+              after.back().scale);
+  CHECK(e.metrics.ate.rmse < 1.5);
+}
+
 TEST_CASE("a stationary ego keeps the scale within its prior, tracks stay finite") {
   // The ego stands; the turning car drives past: no camera translation, so depth and scale are not
   // observable from the features and the scale is held at its initial value (1, its prior's centre).
