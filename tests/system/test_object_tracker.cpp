@@ -94,7 +94,7 @@ TEST_CASE("accelerating and turning car: dynamics model vs constant velocity vs 
 
 TEST_CASE("scale converges for cars taller and lower than the prior, on a flat road and over a hill") {
   // Cars of the class's proportions (3.91 x 1.62 x 1.52 m) scaled to 1.70 m and 1.34 m tall (true scale 1.118 and
-  // 0.882, 1.4 sigma of the class's height spread off the prior) drive the turning car's route, seen for 5 s; the
+  // 0.882, 1.5 sigma of the class's 8.1% height spread off the prior) drive the turning car's route, seen for 5 s; the
   // road flat, or over a 3 m hill (the urban scenario's: tanh over 30 m, 5% grade at x = 25 m, between the ego's
   // start and the car's turn). Bound: the issue's, final scale error below 10%, and ATE within the turning car's
   // 1.5 m. Without the ground-contact factor the scale stays near its prior (9-15% off, measured); with it the
