@@ -160,7 +160,7 @@ struct ObjectTrackerOptions {
   bool ground_contact = true;
   object::RoadSurfaceOptions<double> road;
   // The camera's pitch against the road when it sees the object, rad: the estimate's attitude error, and the
-  // ground truth's in KITTI (label bottoms against the road the ego later drives: 0.1-0.4 m at 20-30 m).
+  // ground truth's in KITTI (label bottoms against the road the ego later drives: 0.06-0.39 m at 20-30 m).
   double ground_sigma_pitch = 0.01;
 };
 
