@@ -21,13 +21,28 @@ test::ObjectScene base_scene(const sim::Profile& ego_speed, const sim::Profile& 
   return scene;
 }
 
-// The ego brakes from 8 to 4 m/s and speeds up again while weaving (yaw-rate pulses of 0.1 rad/s); a car
-// (h 1.45 m: true scale 1.45 / 1.52 = 0.954) on a side road 30 m ahead and 14 m right drives towards the
-// ego's road, turns right onto it (radius 8 m) and accelerates from 3 to 9 m/s.
-test::ObjectScene turning_scene(const sim::Terrain& terrain = {}) {
+// The ego brakes from 8 to 4 m/s and speeds up again while weaving (yaw-rate pulses of 0.1 rad/s).
+test::ObjectScene weaving_ego_scene(const sim::Terrain& terrain = {}) {
   sim::Profile yaw_rate(0.0);
   yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
-  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate, terrain);
+  return base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate, terrain);
+}
+
+// A car (h 1.45, w 1.7, l 4.2 m) on a straight lane parallel to the ego's, from x ahead and 3.5 m right.
+test::ObjectScene lane_car_scene(double x, const sim::Profile& speed) {
+  auto scene = weaving_ego_scene();
+  scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(x, -3.5), 0.0, {{200.0, 0.0}}));
+  sim::ObjectTrack car;
+  car.h = 1.45, car.w = 1.7, car.l = 4.2;
+  car.speed = speed;
+  scene.objects.push_back(test::make_sim_object(1, car, object::ObjectClass::kCar, 60, 11));
+  return scene;
+}
+
+// The weaving ego; a car (h 1.45 m: true scale 1.45 / 1.52 = 0.954) on a side road 30 m ahead and 14 m right
+// drives towards the ego's road, turns right onto it (radius 8 m) and accelerates from 3 to 9 m/s.
+test::ObjectScene turning_scene(const sim::Terrain& terrain = {}) {
+  auto scene = weaving_ego_scene(terrain);
   scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(30.0, -14.0), 0.5 * kPi,
                                                    {{6.0, 0.0}, {0.5 * kPi * 8.0, -1.0 / 8.0}, {200.0, 0.0}}));
   sim::ObjectTrack car;
@@ -182,14 +197,7 @@ TEST_CASE("a car moving with the camera: pixel noise does not shrink its scale w
 
 TEST_CASE("a parked car becomes static and its points go to the map") {
   // Parked 30 m ahead, 3.5 m right, while the ego brakes and weaves past it.
-  sim::Profile yaw_rate(0.0);
-  yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
-  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
-  scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(30.0, -3.5), 0.0, {{200.0, 0.0}}));
-  sim::ObjectTrack car;
-  car.h = 1.45, car.w = 1.7, car.l = 4.2;
-  car.speed = sim::Profile(0.0);
-  scene.objects.push_back(test::make_sim_object(1, car, object::ObjectClass::kCar, 60, 11));
+  const auto scene = lane_car_scene(30.0, sim::Profile(0.0));
   test::RunSpec spec;
   spec.frames = 50;
   const auto result = test::run_tracker(scene, options_for(scene, system::ObjectMotionModel::kDynamics), spec);
@@ -225,14 +233,7 @@ TEST_CASE("a car that stands and then drives off: static, then moving again (rev
   // and stay finite throughout. An estimate carries its track's status when it leaves the window, so "moving
   // again from t" is the oldest window state at the revival (measured: revived at 3.7 s, 2.9 m after the start;
   // the window's states from 2.7 s report moving). Bound on the states after it: the turning car's ATE, 1.5 m.
-  sim::Profile yaw_rate(0.0);
-  yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
-  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
-  scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(45.0, -3.5), 0.0, {{200.0, 0.0}}));
-  sim::ObjectTrack car;
-  car.h = 1.45, car.w = 1.7, car.l = 4.2;
-  car.speed = sim::Profile(0.0).ramp(2.0, 3.0, 6.0);
-  scene.objects.push_back(test::make_sim_object(1, car, object::ObjectClass::kCar, 60, 11));
+  const auto scene = lane_car_scene(45.0, sim::Profile(0.0).ramp(2.0, 3.0, 6.0));
   test::RunSpec spec;
   spec.frames = 60;
   const auto result = test::run_tracker(scene, options_for(scene, system::ObjectMotionModel::kDynamics), spec);
@@ -317,9 +318,7 @@ TEST_CASE("a pedestrian that walks and stops keeps its heading (no flips while s
   // yaw is known to sigma_lateral_velocity / |v| = 1.5 / 1.4 = 1.07 rad, over the 10 states of a window
   // 0.34 rad (19 deg); standing, the yaw-rate model holds it. Largest yaw error below 3 sigma: 58 deg (a
   // flip is 180 deg). Measured: docs/objects.md.
-  sim::Profile yaw_rate(0.0);
-  yaw_rate.pulse(1.5, 1.0, 0.5, 0.1).pulse(4.0, 1.0, 0.5, -0.1);
-  auto scene = base_scene(sim::Profile(8.0).ramp(1.2, 2.0, -4.0).ramp(3.5, 2.0, 3.0), yaw_rate);
+  auto scene = weaving_ego_scene();
   scene.routes.push_back(sim::Route::from_segments(Eigen::Vector2d(40.0, -6.0), 0.5 * kPi, {{50.0, 0.0}}));
   sim::ObjectTrack ped;
   ped.h = 1.76, ped.w = 0.66, ped.l = 0.84;

@@ -229,10 +229,11 @@ class ObjectTracker {
   // update() can restore them if the solve left anything non-finite.
   void add_to_problem(solver::Problem<double>& problem) {
     const bool hold_scale = camera_baseline() < options_.min_baseline;
+    const object::RoadSurface<double> road = road_now();
     for (auto& [id, track] : tracks_) {
       track.snapshot = snapshot_of(track);
       if (track.status == ObjectStatus::kStatic) continue;
-      add_track(problem, track, hold_scale);
+      add_track(problem, track, hold_scale, road);
     }
   }
 
@@ -255,6 +256,7 @@ class ObjectTracker {
   void remove_oldest_keyframe() {
     if (keyframes_.empty()) return;
     const int frame = keyframes_.front().frame;
+    const object::RoadSurface<double> road = road_now();
     for (auto it = tracks_.begin(); it != tracks_.end();) {
       Track& track = it->second;
       if (track.states.empty() || track.states.front().frame != frame) {
@@ -266,7 +268,7 @@ class ObjectTracker {
         it = tracks_.erase(it);
         continue;
       }
-      if (track.status == ObjectStatus::kMoving) marginalize_front(track);
+      if (track.status == ObjectStatus::kMoving) marginalize_front(track, road);
       finished_.push_back(estimate_of(track, track.states.front()));
       track.states.pop_front();
       ++it;
@@ -554,7 +556,9 @@ class ObjectTracker {
 
   // The factors of the track; when `only_front`, those touching the first state (for its marginalisation),
   // with the body poses and points constant.
-  void add_track(solver::Problem<double>& problem, Track& track, bool hold_scale, bool only_front = false) {
+  // road: road_now(), once per solve or slide.
+  void add_track(solver::Problem<double>& problem, Track& track, bool hold_scale, const object::RoadSurface<double>& road,
+                 bool only_front = false) {
     using solver::Euclidean;
     const bool is_static = track.status == ObjectStatus::kStatic;
     const int s_id = problem.add_parameter_block<Euclidean<1>>(track.scale.data());
@@ -569,7 +573,6 @@ class ObjectTracker {
     }
     const solver::Loss<double> huber = solver::Loss<double>::huber(options_.huber);
     const Eigen::Vector3d size(track.prior.length, track.prior.width, track.prior.height);
-    const object::RoadSurface<double> road = road_now();
     const std::size_t n_obs = only_front ? 1 : n;
     for (std::size_t k = 0; k < n_obs; ++k) {
       State& st = track.states[k];
@@ -705,9 +708,9 @@ class ObjectTracker {
     problem.add_residual(object::ScaleNormalised<F, kFirst>(factor), with_scale);
   }
 
-  void marginalize_front(Track& track) {
+  void marginalize_front(Track& track, const object::RoadSurface<double>& road) {
     solver::Problem<double> problem;
-    add_track(problem, track, camera_baseline() < options_.min_baseline, true);
+    add_track(problem, track, camera_baseline() < options_.min_baseline, road, true);
     solver::LinearPrior<double> prior;
     if (solver::marginalize(problem, {track.states[0].x.data(), track.states[0].v.data()}, &prior)) {
       track.prior_info = prior;
