@@ -86,6 +86,10 @@ estimator:
   zupt_max_flow_px: 0.5
   # ZUPT: fewest static features seen by both keyframes for vision to vouch for the standstill; >= 1
   zupt_min_features: 20
+  # non-holonomic constraint: sigma of the body's sideways velocity on every keyframe, m/s (0: off); >= 0
+  nhc_sigma_lateral: 0.0
+  # non-holonomic constraint: sigma of the body's vertical velocity on every keyframe, m/s (0: off); >= 0
+  nhc_sigma_vertical: 0.0
 
 # vision front-end (frontend/frame.hpp)
 frontend:

@@ -161,38 +161,48 @@ TEST_CASE("INS/GNSS on KITTI drive 0042: real IMU, 1 Hz simulated GNSS, the whol
   o.imu_noise.gyro_bias_walk = 3.1e-7;
   o.imu_noise.accel_bias_walk = 1.5e-5;
 
-  const auto t_start = std::chrono::steady_clock::now();
-  system::Estimator est(o);
-  std::vector<system::FrameEstimate> out;
-  std::size_t next = 0;
-  for (const auto& f : input) {
-    while (next < n && imu[next].t <= f.t + 1e-9) est.add_imu(imu[next++]);
-    if (next < n) est.add_imu(imu[next++]);  // one sample beyond the frame
-    est.add_frame(f);
+  // The drive through an estimator with options `o`: errors of every frame against the truth, and its stats.
+  struct Run {
+    std::vector<double> e_h, e_v, e_yaw, e_tilt;
+    int estimated = 0;
+    double seconds = 0;
+    system::EstimatorStats stats;
+  };
+  const auto drive = [&](const system::EstimatorOptions& options) {
+    Run run;
+    const auto t_start = std::chrono::steady_clock::now();
+    system::Estimator est(options);
+    std::vector<system::FrameEstimate> out;
+    std::size_t next = 0;
+    for (const auto& f : input) {
+      while (next < n && imu[next].t <= f.t + 1e-9) est.add_imu(imu[next++]);
+      if (next < n) est.add_imu(imu[next++]);  // one sample beyond the frame
+      est.add_frame(f);
+      for (auto& e : est.take_finished()) out.push_back(e);
+    }
+    est.finish();
     for (auto& e : est.take_finished()) out.push_back(e);
-  }
-  est.finish();
-  for (auto& e : est.take_finished()) out.push_back(e);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-
-  REQUIRE(out.size() == frames);
-  std::vector<double> e_h, e_v, e_yaw, e_tilt;
-  int estimated = 0;
-  for (std::size_t i = 0; i < frames; ++i) {
-    const auto& e = out[i];
-    CHECK(e.frame == int(i));
-    REQUIRE(e.T_NB.translation().allFinite());
-    REQUIRE(e.T_NB.so3().quaternion().coeffs().allFinite());
-    estimated += e.estimated;
-    const SE3d& T = truth[frame_row[i]].T_NB;
-    const Eigen::Vector3d dp = e.T_NB.translation() - T.translation();
-    e_h.push_back(dp.head<2>().norm());
-    e_v.push_back(std::abs(dp.z()));
-    const Eigen::Matrix3d R_est = e.T_NB.so3().matrix(), R_true = T.so3().matrix();
-    e_yaw.push_back(std::abs(std::remainder(std::atan2(R_est(1, 0), R_est(0, 0)) - std::atan2(R_true(1, 0), R_true(0, 0)), 2 * M_PI)) * 180 / M_PI);
-    e_tilt.push_back(std::acos(std::min(1.0, R_est.row(2).dot(R_true.row(2)))) * 180 / M_PI);
-  }
-  const auto& stats = est.stats();
+    run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    run.stats = est.stats();
+    REQUIRE(out.size() == frames);
+    for (std::size_t i = 0; i < frames; ++i) {
+      const auto& e = out[i];
+      CHECK(e.frame == int(i));
+      REQUIRE(e.T_NB.translation().allFinite());
+      REQUIRE(e.T_NB.so3().quaternion().coeffs().allFinite());
+      run.estimated += e.estimated;
+      const SE3d& T = truth[frame_row[i]].T_NB;
+      const Eigen::Vector3d dp = e.T_NB.translation() - T.translation();
+      run.e_h.push_back(dp.head<2>().norm());
+      run.e_v.push_back(std::abs(dp.z()));
+      const Eigen::Matrix3d R_est = e.T_NB.so3().matrix(), R_true = T.so3().matrix();
+      run.e_yaw.push_back(std::abs(std::remainder(std::atan2(R_est(1, 0), R_est(0, 0)) - std::atan2(R_true(1, 0), R_true(0, 0)), 2 * M_PI)) * 180 / M_PI);
+      run.e_tilt.push_back(std::acos(std::min(1.0, R_est.row(2).dot(R_true.row(2)))) * 180 / M_PI);
+    }
+    return run;
+  };
+  const Run base = drive(o);
+  const auto& [e_h, e_v, e_yaw, e_tilt, estimated, seconds, stats] = base;
   MESSAGE("drive 0042 INS/GNSS: " << frames << " frames (" << estimated << " estimated), " << fixes.value.size() << " fixes, "
                                   << stats.keyframes << " keyframes, " << stats.solves << " solves (" << stats.failed_solves
                                   << " failed), " << seconds << " s; horizontal error RMS " << rms(e_h) << " m, max " << max_of(e_h)
@@ -232,6 +242,25 @@ TEST_CASE("INS/GNSS on KITTI drive 0042: real IMU, 1 Hz simulated GNSS, the whol
   CHECK(rms(e_v) < sd_v);
   CHECK(max_of(e_h) < 4 * sd_h);
   CHECK(max_of(e_v) < 4 * sd_v);
+
+  // With the non-holonomic constraint (no side slip, 0.1 m/s: imu/non_holonomic.hpp) the velocity's direction
+  // in B shows the yaw at every keyframe (0.1 m/s at 24 m/s: 0.24 deg), which the fixes alone tell only through
+  // the vehicle's small accelerations. Seeds 1-3 gave yaw RMS 0.36-0.48 deg against 1.26-3.40 deg without it,
+  // horizontal RMS 0.25-0.26 m against 0.29-0.33 m (docs/imu_gnss.md); the same GNSS bounds hold.
+  system::EstimatorOptions with_nhc = o;
+  with_nhc.nhc_sigma_lateral = 0.1;
+  const Run nhc = drive(with_nhc);
+  MESSAGE("drive 0042 INS/GNSS with the non-holonomic constraint: horizontal error RMS " << rms(nhc.e_h) << " m, max "
+          << max_of(nhc.e_h) << " m; vertical RMS " << rms(nhc.e_v) << " m; yaw RMS " << rms(nhc.e_yaw) << " deg, max "
+          << max_of(nhc.e_yaw) << " deg; roll/pitch RMS " << rms(nhc.e_tilt) << " deg");
+  CHECK(nhc.estimated == int(frames));
+  CHECK(nhc.stats.failed_solves == 0);
+  CHECK(rms(nhc.e_yaw) < 0.5 * rms(e_yaw));
+  CHECK(rms(nhc.e_h) < rms(e_h));
+  CHECK(rms(nhc.e_h) < std::sqrt(2.0) * sd_h);
+  CHECK(rms(nhc.e_v) < sd_v);
+  CHECK(max_of(nhc.e_h) < 4 * sd_h);
+  CHECK(max_of(nhc.e_v) < 4 * sd_v);
 }
 
 }  // namespace test_ins_gnss_kitti

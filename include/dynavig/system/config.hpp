@@ -175,6 +175,10 @@ void visit_config(V& v, EstimatorOptions& o) {
           "ZUPT: largest median displacement of the static features seen by both keyframes, px");
   v.value("zupt_min_features", o.zupt_min_features, at_least(1),
           "ZUPT: fewest static features seen by both keyframes for vision to vouch for the standstill");
+  v.value("nhc_sigma_lateral", o.nhc_sigma_lateral, non_negative(),
+          "non-holonomic constraint: sigma of the body's sideways velocity on every keyframe, m/s (0: off)");
+  v.value("nhc_sigma_vertical", o.nhc_sigma_vertical, non_negative(),
+          "non-holonomic constraint: sigma of the body's vertical velocity on every keyframe, m/s (0: off)");
 }
 
 template <typename V>

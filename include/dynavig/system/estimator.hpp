@@ -69,6 +69,7 @@
 #include "dynavig/imu/nav_state_prior.hpp"
 #include "dynavig/imu/preintegration.hpp"
 #include "dynavig/imu/split_nav_state.hpp"
+#include "dynavig/imu/non_holonomic.hpp"
 #include "dynavig/imu/zero_velocity.hpp"
 #include "dynavig/motion/constant_velocity_factor.hpp"
 #include "dynavig/solver/marginalization.hpp"
@@ -144,6 +145,14 @@ struct EstimatorOptions {
   // ten times the front-end's tracking noise (~0.03 px on dynavig-sim).
   double zupt_max_flow_px = 0.5;
   int zupt_min_features = 20;
+  // Non-holonomic constraint (imu/non_holonomic.hpp) on every keyframe's velocity: no side slip (lateral) and
+  // no lift (vertical) in B, m/s; 0 turns a direction off. Off by default: on the real IMU of KITTI drive 0042
+  // (INS/GNSS) 0.1 m/s laterally cut the yaw error 3-9x and the horizontal error 15-25 %, but the KITTI replicas'
+  // spline trajectories break the constraint (0000's 100 Hz truth: 0.21 m/s RMS, 0.84 m/s max sideways, the real
+  // oxts 0.09 / 0.2), and it made their camera ATE worse (0000 0.89 -> 1.70 m). 0.1 fits the real tracking
+  // drives' 0.02-0.12 m/s RMS; vertical is best left off (a mounting misalignment; docs/imu_gnss.md).
+  double nhc_sigma_lateral = 0.0;
+  double nhc_sigma_vertical = 0.0;
 };
 
 struct FeatureMeasurement {
@@ -262,6 +271,7 @@ class Estimator {
   using PriorResidual = imu::SplitNavState<imu::NavStatePrior<double>>;
   using MotionResidual = imu::SplitNavState<motion::ConstantVelocityFactor<double>>;
   using ZeroVelocityResidual = imu::SplitNavState<imu::ZeroVelocityFactor<double>>;
+  using NonHolonomicResidual = imu::SplitNavState<imu::NonHolonomicFactor<double>>;
 
   // A frame after a keyframe that is not one itself: the IMU preintegrated from the keyframe, propagated
   // from the keyframe's final state when it is released (or the keyframe's state repeated when the frame was
@@ -773,7 +783,9 @@ class Estimator {
       problem.add_residual(ImuResidual(imu::ImuFactor<double>(*kf.from_previous, options_.gravity)),
                            {pose_id(k - 1), sb_id(k - 1), pose_id(k), sb_id(k)});
     }
+    const imu::NonHolonomicFactor<double> nhc(options_.nhc_sigma_lateral, options_.nhc_sigma_vertical);
     for (int k = 0; k < (only_oldest ? 1 : K); ++k) {
+      if (nhc.valid()) problem.add_residual(NonHolonomicResidual(nhc), {pose_id(k), sb_id(k)});
       if (window_[k]->standstill) {
         problem.add_residual(ZeroVelocityResidual(imu::ZeroVelocityFactor<double>(options_.zupt_sigma_velocity)), {pose_id(k), sb_id(k)});
       }
