@@ -2,3 +2,4 @@ dynavig_add_test(test_imu SOURCES test_preintegration.cpp test_imu_factor.cpp te
 dynavig_add_test(test_nav_state_prior SOURCES test_nav_state_prior.cpp)
 dynavig_add_test(test_zero_velocity SOURCES test_zero_velocity.cpp)
 dynavig_add_test(test_non_holonomic SOURCES test_non_holonomic.cpp)
+dynavig_add_test(test_heading_position_prior SOURCES test_heading_position_prior.cpp)
