@@ -90,6 +90,12 @@ estimator:
   nhc_sigma_lateral: 0.0
   # non-holonomic constraint: sigma of the body's vertical velocity on every keyframe, m/s (0: off); >= 0
   nhc_sigma_vertical: 0.0
+  # VIO mode: the oldest keyframe's position held at its estimate to this, m (0 here or in the heading: the
+  # gauge left free); >= 0
+  vio_gauge_sigma_position: 0.001
+  # VIO mode: the oldest keyframe's heading held at its estimate to this, rad (0 here or in the position: the
+  # gauge left free); >= 0
+  vio_gauge_sigma_heading: 0.0001
 
 # vision front-end (frontend/frame.hpp)
 frontend:

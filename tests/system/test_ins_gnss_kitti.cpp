@@ -161,7 +161,7 @@ TEST_CASE("INS/GNSS on KITTI drive 0042: real IMU, 1 Hz simulated GNSS, the whol
   o.imu_noise.gyro_bias_walk = 3.1e-7;
   o.imu_noise.accel_bias_walk = 1.5e-5;
 
-  // The drive through an estimator with options `o`: errors of every frame against the truth, and its stats.
+  // The drive through an estimator with the given options: every frame's errors against the truth, and its stats.
   struct Run {
     std::vector<double> e_h, e_v, e_yaw, e_tilt;
     int estimated = 0;

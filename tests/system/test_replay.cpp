@@ -149,8 +149,9 @@ TEST_CASE("replay: GNSS outage, missing images, frame times matched from the raw
   namespace fs = std::filesystem;
 
   SUBCASE("a 5 s GNSS outage degrades towards VIO and recovers") {
-    // Half the run without fixes: the error may grow like the VIO run's, but not beyond it (0.200 m over the
-    // whole run), and every frame is still estimated.
+    // Half the run without fixes: the error may grow like the VIO run's, but not beyond it (0.104 m over the
+    // whole run since the VIO gauge is held, estimator.vio_gauge_*; 0.200 m before), and every frame is still
+    // estimated.
     system::ReplayOptions o;
     o.data_dir = s.data, o.raw_dir = s.data + "/raw/0000", o.out_dir = s.dir.path("outage"), o.gnss_sigma = 0.05;
     o.gnss_outages = {{3.0, 8.0}};
@@ -164,7 +165,7 @@ TEST_CASE("replay: GNSS outage, missing images, frame times matched from the raw
       CHECK_MESSAGE((t < 3.0 || t >= 8.0), "a fix at " << t << " s, inside the outage");
     }
     CHECK(r.value.estimated == 100);
-    CHECK(r.value.ate_rmse_m < 0.200);
+    CHECK(r.value.ate_rmse_m < 0.104);
   }
 
   SUBCASE("missing and corrupt images give frames without features, not a stop") {

@@ -179,6 +179,10 @@ void visit_config(V& v, EstimatorOptions& o) {
           "non-holonomic constraint: sigma of the body's sideways velocity on every keyframe, m/s (0: off)");
   v.value("nhc_sigma_vertical", o.nhc_sigma_vertical, non_negative(),
           "non-holonomic constraint: sigma of the body's vertical velocity on every keyframe, m/s (0: off)");
+  v.value("vio_gauge_sigma_position", o.vio_gauge_sigma_position, non_negative(),
+          "VIO mode: the oldest keyframe's position held at its estimate to this, m (0 here or in the heading: the gauge left free)");
+  v.value("vio_gauge_sigma_heading", o.vio_gauge_sigma_heading, non_negative(),
+          "VIO mode: the oldest keyframe's heading held at its estimate to this, rad (0 here or in the position: the gauge left free)");
 }
 
 template <typename V>

@@ -6,8 +6,9 @@
 // (imu::SplitNavState); map points in N, eliminated by the Schur complement.
 // Factors: IMU preintegration between consecutive keyframes (re-integrated when the bias moves, DESIGN §4),
 // GNSS positions on the keyframe of their frame (gated: EstimatorOptions::gnss_gate_chi2), static features
-// (pixels, Huber), zero velocity on keyframes found standing (EstimatorOptions::zupt_*), a prior on the first
-// keyframe until the first marginalisation, then the marginalisation prior.
+// (pixels, Huber), zero velocity on keyframes found standing (EstimatorOptions::zupt_*), optionally no side slip
+// on every keyframe (EstimatorOptions::nhc_*), a prior on the first keyframe until the first marginalisation, then
+// the marginalisation prior; in VIO mode the oldest keyframe's position and heading held (vio_gauge_*).
 //
 // Initialisation (GNSS + IMU): frames are buffered until `init_fixes` GNSS fixes span at least
 // `init_min_displacement` metres; position, attitude and speed at the first of them come from fitting the
@@ -65,11 +66,12 @@
 #include "dynavig/camera/reprojection_factor.hpp"
 #include "dynavig/camera/triangulation.hpp"
 #include "dynavig/gnss/gnss_factor.hpp"
+#include "dynavig/imu/heading_position_prior.hpp"
 #include "dynavig/imu/imu_factor.hpp"
 #include "dynavig/imu/nav_state_prior.hpp"
+#include "dynavig/imu/non_holonomic.hpp"
 #include "dynavig/imu/preintegration.hpp"
 #include "dynavig/imu/split_nav_state.hpp"
-#include "dynavig/imu/non_holonomic.hpp"
 #include "dynavig/imu/zero_velocity.hpp"
 #include "dynavig/motion/constant_velocity_factor.hpp"
 #include "dynavig/solver/marginalization.hpp"
@@ -153,6 +155,14 @@ struct EstimatorOptions {
   // drives' 0.02-0.12 m/s RMS; vertical is best left off (a mounting misalignment; docs/imu_gnss.md).
   double nhc_sigma_lateral = 0.0;
   double nhc_sigma_vertical = 0.0;
+  // VIO gauge (use_gnss false): the oldest keyframe's position and heading held at their estimate when the solve
+  // starts (imu/heading_position_prior.hpp), m and rad; 0 in either: the gauge left free. Without absolute measurements the window's
+  // position and heading are known only to the initial fixes' ~0.5 m and degrees, so every solve could shift the
+  // whole window within that at no cost to the vision and IMU factors, and consecutive released keyframes jumped
+  // by up to 3 m (dynavig-sim urban, GNSS 0.5 m for the initialisation: RPE_t 0.35-0.68 m/f; held: 0.011-0.028).
+  // The heading is then fixed from the start, so map points join the marginalisation prior from the first one.
+  double vio_gauge_sigma_position = 1e-3;
+  double vio_gauge_sigma_heading = 1e-4;
 };
 
 struct FeatureMeasurement {
@@ -272,6 +282,7 @@ class Estimator {
   using MotionResidual = imu::SplitNavState<motion::ConstantVelocityFactor<double>>;
   using ZeroVelocityResidual = imu::SplitNavState<imu::ZeroVelocityFactor<double>>;
   using NonHolonomicResidual = imu::SplitNavState<imu::NonHolonomicFactor<double>>;
+  using GaugeResidual = imu::SplitNavState<imu::HeadingPositionPrior<double>>;
 
   // A frame after a keyframe that is not one itself: the IMU preintegrated from the keyframe, propagated
   // from the keyframe's final state when it is released (or the keyframe's state repeated when the frame was
@@ -782,6 +793,11 @@ class Estimator {
       kf.from_previous->relinearise_if_needed(Eigen::Vector3d(sb[3], sb[4], sb[5]), Eigen::Vector3d(sb[6], sb[7], sb[8]));
       problem.add_residual(ImuResidual(imu::ImuFactor<double>(*kf.from_previous, options_.gravity)),
                            {pose_id(k - 1), sb_id(k - 1), pose_id(k), sb_id(k)});
+    }
+    if (!options_.use_gnss && !only_oldest && K > 0) {
+      const imu::HeadingPositionPrior<double> gauge(state_of(*window_[0]), options_.vio_gauge_sigma_position,
+                                                    options_.vio_gauge_sigma_heading);
+      if (gauge.valid()) problem.add_residual(GaugeResidual(gauge), {pose_id(0), sb_id(0)});
     }
     const imu::NonHolonomicFactor<double> nhc(options_.nhc_sigma_lateral, options_.nhc_sigma_vertical);
     for (int k = 0; k < (only_oldest ? 1 : K); ++k) {
