@@ -4,13 +4,12 @@
 // double; invalid sigmas refused.
 #include <doctest/doctest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "dynavig/imu/heading_position_prior.hpp"
-#include "dynavig/imu/split_nav_state.hpp"
 #include "support/numeric_diff.hpp"
+#include "support/split_check.hpp"
 
 using namespace dynavig;
 using namespace dynavig::imu;
@@ -99,20 +98,6 @@ TEST_CASE_TEMPLATE("heading-position prior: Jacobian", S, double, float) {
   CHECK(err < jacobian_tolerance<S>());
   CHECK(J.template rightCols<9>().norm() == S(0));
 
-  // Through SplitNavState: blocks pose [p, q] (7) and speed-bias [v, bg, ba] (9).
-  const SplitNavState<HeadingPositionPrior<S>> split(f);
-  S ambient[16];
-  x.to_ambient(ambient);
-  S pose[7], sb[9], res[4], J_pose[24], J_sb[36];
-  std::copy(ambient, ambient + 7, pose);
-  std::copy(ambient + 7, ambient + 16, sb);
-  const S* blocks[2] = {pose, sb};
-  S* jacs[2] = {J_pose, J_sb};
-  REQUIRE(split.evaluate(blocks, res, jacs));
-  const S tol = S(1e3) * std::numeric_limits<S>::epsilon();  // the quaternion round trip moves R by ~eps
-  for (int a = 0; a < 4; ++a) {
-    CHECK(std::abs(res[a] - r(a)) <= tol);
-    for (int b = 0; b < 6; ++b) CHECK(std::abs(J_pose[a * 6 + b] - J(a, b)) <= tol);
-    for (int b = 0; b < 9; ++b) CHECK(J_sb[a * 9 + b] == S(0));
-  }
+  // Through SplitNavState; the quaternion round trip moves R by ~eps.
+  test::check_split_matches(f, x, r, J, S(1e3) * std::numeric_limits<S>::epsilon());
 }

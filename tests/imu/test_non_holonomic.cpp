@@ -3,13 +3,12 @@
 // SplitNavState), float and double; a row turned off; invalid sigmas refused.
 #include <doctest/doctest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "dynavig/imu/non_holonomic.hpp"
-#include "dynavig/imu/split_nav_state.hpp"
 #include "support/numeric_diff.hpp"
+#include "support/split_check.hpp"
 
 using namespace dynavig;
 using namespace dynavig::imu;
@@ -70,24 +69,10 @@ TEST_CASE_TEMPLATE("non-holonomic factor: residual and Jacobian", S, double, flo
   REQUIRE(f.evaluate(along, &r));
   CHECK(r(0) == doctest::Approx(S(0.5)).epsilon(1e-4));
 
-  // The solver's concept through SplitNavState: blocks pose [p, q] (7) and speed-bias [v, bg, ba] (9).
+  // The solver's concept through SplitNavState. The state's round trip through the quaternion moves R by ~eps:
+  // the residual and Jacobian by eps |v| / sigma.
   REQUIRE(f.evaluate(x, &r, &J));
-  const SplitNavState<NonHolonomicFactor<S>> split(f);
-  S ambient[16];
-  x.to_ambient(ambient);
-  S pose[7], sb[9], res[2], J_pose[12], J_sb[18];
-  std::copy(ambient, ambient + 7, pose);
-  std::copy(ambient + 7, ambient + 16, sb);
-  const S* blocks[2] = {pose, sb};
-  S* jacs[2] = {J_pose, J_sb};
-  REQUIRE(split.evaluate(blocks, res, jacs));
-  // The state's round trip through the quaternion moves R by ~eps: residual and Jacobian by eps |v| / sigma.
-  const S tol = S(100) * eps * x.v.norm() / sigma_y;
-  for (int a = 0; a < 2; ++a) {
-    CHECK(std::abs(res[a] - r(a)) <= tol);
-    for (int b = 0; b < 6; ++b) CHECK(std::abs(J_pose[a * 6 + b] - J(a, b)) <= tol);
-    for (int b = 0; b < 9; ++b) CHECK(std::abs(J_sb[a * 9 + b] - J(a, 6 + b)) <= tol);
-  }
+  test::check_split_matches(f, x, r, J, S(100) * eps * x.v.norm() / sigma_y);
 }
 
 TEST_CASE_TEMPLATE("non-holonomic factor: a sigma of 0 turns its row off; invalid sigmas are refused", S, double, float) {

@@ -6,9 +6,9 @@
 #include <random>
 #include <vector>
 
-#include "dynavig/imu/split_nav_state.hpp"
 #include "dynavig/imu/zero_velocity.hpp"
 #include "support/numeric_diff.hpp"
+#include "support/split_check.hpp"
 
 using namespace dynavig;
 using namespace dynavig::imu;
@@ -47,21 +47,8 @@ TEST_CASE_TEMPLATE("zero-velocity factor: residual and Jacobian", S, double, flo
   CHECK(J.template leftCols<6>().norm() == S(0));
   CHECK(J.template rightCols<6>().norm() == S(0));
 
-  // The solver's concept through SplitNavState: blocks pose [p, q] (7) and speed-bias [v, bg, ba] (9).
-  const SplitNavState<ZeroVelocityFactor<S>> split(f);
-  S ambient[16];
-  x.to_ambient(ambient);
-  S pose[7], sb[9], res[3], J_pose[18], J_sb[27];
-  std::copy(ambient, ambient + 7, pose);
-  std::copy(ambient + 7, ambient + 16, sb);
-  const S* blocks[2] = {pose, sb};
-  S* jacs[2] = {J_pose, J_sb};
-  REQUIRE(split.evaluate(blocks, res, jacs));
-  for (int a = 0; a < 3; ++a) {
-    CHECK(res[a] == doctest::Approx(r(a)).epsilon(1e-6));
-    for (int b = 0; b < 6; ++b) CHECK(J_pose[a * 6 + b] == S(0));
-    for (int b = 0; b < 9; ++b) CHECK(J_sb[a * 9 + b] == doctest::Approx(J(a, 6 + b)).epsilon(1e-6));
-  }
+  // The solver's concept through SplitNavState: the velocity passes the ambient round trip unchanged.
+  test::check_split_matches(f, x, r, J, S(10) * std::numeric_limits<S>::epsilon() * (S(1) + r.norm()));
 
   // A non-positive sigma is refused, not turned into inf.
   CHECK_FALSE(ZeroVelocityFactor<S>(S(0)).valid());
