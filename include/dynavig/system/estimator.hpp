@@ -156,11 +156,12 @@ struct EstimatorOptions {
   double nhc_sigma_lateral = 0.0;
   double nhc_sigma_vertical = 0.0;
   // VIO gauge (use_gnss false): the oldest keyframe's position and heading held at their estimate when the solve
-  // starts (imu/heading_position_prior.hpp), m and rad; 0 in either: the gauge left free. Without absolute measurements the window's
-  // position and heading are known only to the initial fixes' ~0.5 m and degrees, so every solve could shift the
-  // whole window within that at no cost to the vision and IMU factors, and consecutive released keyframes jumped
-  // by up to 3 m (dynavig-sim urban, GNSS 0.5 m for the initialisation: RPE_t 0.35-0.68 m/f; held: 0.011-0.028).
-  // The heading is then fixed from the start, so map points join the marginalisation prior from the first one.
+  // starts (imu/heading_position_prior.hpp), m and rad; 0 in either: the gauge left free. Without absolute
+  // measurements the window's position and heading are known only to the initial fixes' ~0.5 m and degrees, so
+  // every solve could shift the whole window within that at no cost to the vision and IMU factors, and
+  // consecutive released keyframes jumped by up to 3 m (dynavig-sim urban, GNSS 0.5 m for the initialisation:
+  // RPE_t 0.35-0.68 m/f; held: 0.007-0.025). The heading being held, map points join the marginalisation prior
+  // from the first marginalisation (marginalize_points_yaw_sigma's test passes).
   double vio_gauge_sigma_position = 1e-3;
   double vio_gauge_sigma_heading = 1e-4;
 };
