@@ -25,7 +25,6 @@ class GnssFactor {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Matrix3x15 = Eigen::Matrix<Scalar, 3, 15>;
-  using RowMatrix3x15 = Eigen::Matrix<Scalar, 3, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
 
   // z: antenna position in N; covariance: 3 x 3, positive definite; t_BG: lever arm (KITTI: zero).
@@ -58,19 +57,7 @@ class GnssFactor {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State x = State::from_ambient(blocks[0]);
-    const bool want = jacobians && jacobians[0];
-    Vector3 r;
-    Matrix3x15 J;
-    if (!evaluate(x, &r, want ? &J : nullptr)) return false;
-    // Named maps: `Eigen::Map<V>(residual) = r;` would parse as a declaration of a variable `residual`.
-    Eigen::Map<Vector3> r_out(residual);
-    r_out = r;
-    if (want) {
-      Eigen::Map<RowMatrix3x15> J_out(jacobians[0]);
-      J_out = J;
-    }
-    return true;
+    return evaluate_state<kNumResiduals>(*this, blocks, residual, jacobians);
   }
 
   const Vector3& measurement() const { return z_; }

@@ -32,7 +32,6 @@ class HeadingPositionPrior {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Vector4 = Eigen::Matrix<Scalar, 4, 1>;
   using Matrix4x15 = Eigen::Matrix<Scalar, 4, 15>;
-  using RowMatrix4x15 = Eigen::Matrix<Scalar, 4, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
 
   // The prior's mean is x0's position and attitude; sigma_position (m) and sigma_heading (rad) > 0 and finite,
@@ -63,18 +62,7 @@ class HeadingPositionPrior {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State x = State::from_ambient(blocks[0]);
-    const bool want = jacobians && jacobians[0];
-    Vector4 r;
-    Matrix4x15 J;
-    if (!evaluate(x, &r, want ? &J : nullptr)) return false;
-    Eigen::Map<Vector4> r_out(residual);
-    r_out = r;
-    if (want) {
-      Eigen::Map<RowMatrix4x15> J_out(jacobians[0]);
-      J_out = J;
-    }
-    return true;
+    return evaluate_state<kNumResiduals>(*this, blocks, residual, jacobians);
   }
 
  private:

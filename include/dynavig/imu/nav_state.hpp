@@ -90,6 +90,29 @@ struct NavState {
 using NavStated = NavState<double>;
 using NavStatef = NavState<float>;
 
+// The solver's residual concept (solver/residual.hpp) for an M-residual factor on one NavState block (ambient
+// 16, row-major M x 15 tangent Jacobian), from the factor's `evaluate(const NavState&, r, J)`: the prior, GNSS,
+// zero-velocity, non-holonomic and heading-position factors share it.
+template <int M, typename Factor, typename Scalar>
+bool evaluate_state(const Factor& factor, const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) {
+  using VectorM = Eigen::Matrix<Scalar, M, 1>;
+  using MatrixM = Eigen::Matrix<Scalar, M, 15>;
+  using RowMatrixM = Eigen::Matrix<Scalar, M, 15, Eigen::RowMajor>;
+  const NavState<Scalar> x = NavState<Scalar>::from_ambient(blocks[0]);
+  const bool want = jacobians && jacobians[0];
+  VectorM r;
+  MatrixM J;
+  if (!factor.evaluate(x, &r, want ? &J : nullptr)) return false;
+  // Named maps: `Eigen::Map<V>(residual) = r;` would parse as a declaration of a variable `residual`.
+  Eigen::Map<VectorM> r_out(residual);
+  r_out = r;
+  if (want) {
+    Eigen::Map<RowMatrixM> J_out(jacobians[0]);
+    J_out = J;
+  }
+  return true;
+}
+
 // The solver's residual concept (solver/residual.hpp) for a 15-residual factor between two NavState blocks
 // (ambient 16, row-major 15 x 15 tangent Jacobians), from the factor's
 // `evaluate(const NavState&, const NavState&, r, J_i, J_j)`: the IMU and constant-velocity factors share it.

@@ -43,7 +43,6 @@ class NavStatePrior {
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Vector15 = Eigen::Matrix<Scalar, 15, 1>;
   using Matrix15 = Eigen::Matrix<Scalar, 15, 15>;
-  using RowMatrix15 = Eigen::Matrix<Scalar, 15, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
   static constexpr int kP = State::kP, kR = State::kR, kV = State::kV, kBg = State::kBg, kBa = State::kBa;
 
@@ -88,18 +87,7 @@ class NavStatePrior {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State x = State::from_ambient(blocks[0]);
-    const bool want = jacobians && jacobians[0];
-    Vector15 r;
-    Matrix15 J;
-    if (!evaluate(x, &r, want ? &J : nullptr)) return false;
-    Eigen::Map<Vector15> r_out(residual);
-    r_out = r;
-    if (want) {
-      Eigen::Map<RowMatrix15> J_out(jacobians[0]);
-      J_out = J;
-    }
-    return true;
+    return evaluate_state<kNumResiduals>(*this, blocks, residual, jacobians);
   }
 
   const State& mean() const { return mean_; }

@@ -36,7 +36,6 @@ class NonHolonomicFactor {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   using Matrix2x15 = Eigen::Matrix<Scalar, 2, 15>;
-  using RowMatrix2x15 = Eigen::Matrix<Scalar, 2, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
 
   // sigma_lateral, sigma_vertical: m/s, >= 0 (0: that row off); a negative or non-finite one, or both 0,
@@ -63,18 +62,7 @@ class NonHolonomicFactor {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State x = State::from_ambient(blocks[0]);
-    const bool want = jacobians && jacobians[0];
-    Vector2 r;
-    Matrix2x15 J;
-    if (!evaluate(x, &r, want ? &J : nullptr)) return false;
-    Eigen::Map<Vector2> r_out(residual);
-    r_out = r;
-    if (want) {
-      Eigen::Map<RowMatrix2x15> J_out(jacobians[0]);
-      J_out = J;
-    }
-    return true;
+    return evaluate_state<kNumResiduals>(*this, blocks, residual, jacobians);
   }
 
  private:

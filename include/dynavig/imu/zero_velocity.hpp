@@ -36,7 +36,6 @@ class ZeroVelocityFactor {
   static constexpr std::array<int, 1> kTangentSizes = {15};
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   using Matrix3x15 = Eigen::Matrix<Scalar, 3, 15>;
-  using RowMatrix3x15 = Eigen::Matrix<Scalar, 3, 15, Eigen::RowMajor>;
   using State = NavState<Scalar>;
 
   // sigma: m/s per axis, > 0 (the factor refuses to evaluate otherwise).
@@ -55,18 +54,7 @@ class ZeroVelocityFactor {
   }
 
   bool evaluate(const Scalar* const* blocks, Scalar* residual, Scalar* const* jacobians) const {
-    const State x = State::from_ambient(blocks[0]);
-    const bool want = jacobians && jacobians[0];
-    Vector3 r;
-    Matrix3x15 J;
-    if (!evaluate(x, &r, want ? &J : nullptr)) return false;
-    Eigen::Map<Vector3> r_out(residual);
-    r_out = r;
-    if (want) {
-      Eigen::Map<RowMatrix3x15> J_out(jacobians[0]);
-      J_out = J;
-    }
-    return true;
+    return evaluate_state<kNumResiduals>(*this, blocks, residual, jacobians);
   }
 
  private:
