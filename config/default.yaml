@@ -46,7 +46,7 @@ estimator:
   # farthest accepted triangulated depth, m (> min_depth); > 0
   max_depth: 120.0
   # LM iterations per window solve, at most; >= 1
-  max_iterations: 8
+  max_iterations: 20
   # LM's initial trust region radius (large: starts near Gauss-Newton); > 0
   initial_trust_region_radius: 1e+12
   # solver threads; in [1, 256]

@@ -81,6 +81,11 @@ const Run& full_run() {
   return run;
 }
 
+const Run& vio_run() {
+  static const Run run = replay(urban(), system::ReplayMode::kVio, "vio");
+  return run;
+}
+
 TEST_CASE("replay of dynavig-sim urban: outputs, accuracy, ablations") {
   const Sequence& s = urban();
   const Run& full = full_run();
@@ -129,7 +134,7 @@ TEST_CASE("replay of dynavig-sim urban: outputs, accuracy, ablations") {
   }
 
   SUBCASE("fused strictly better than VIO; objects do not make the camera worse") {
-    const Run vio = replay(s, system::ReplayMode::kVio, "vio");
+    const Run& vio = vio_run();
     const Run no_objects = replay(s, system::ReplayMode::kNoObjects, "no_objects");
     CHECK(full.result.ate_rmse_m < vio.result.ate_rmse_m);
     CHECK(full.result.ate_rmse_m <= 1.05 * no_objects.result.ate_rmse_m);
@@ -149,9 +154,9 @@ TEST_CASE("replay: GNSS outage, missing images, frame times matched from the raw
   namespace fs = std::filesystem;
 
   SUBCASE("a 5 s GNSS outage degrades towards VIO and recovers") {
-    // Half the run without fixes: the error may grow like the VIO run's, but not beyond it (0.104 m over the
-    // whole run since the VIO gauge is held, estimator.vio_gauge_*; 0.200 m before), and every frame is still
-    // estimated.
+    // Half the run without fixes: the error may grow like the VIO run's, but not beyond it (the VIO run of
+    // the test above: 0.047 m since max_iterations 20, 0.104 m with 8, 0.200 m before the VIO gauge), and every
+    // frame is still estimated.
     system::ReplayOptions o;
     o.data_dir = s.data, o.raw_dir = s.data + "/raw/0000", o.out_dir = s.dir.path("outage"), o.gnss_sigma = 0.05;
     o.gnss_outages = {{3.0, 8.0}};
@@ -165,7 +170,7 @@ TEST_CASE("replay: GNSS outage, missing images, frame times matched from the raw
       CHECK_MESSAGE((t < 3.0 || t >= 8.0), "a fix at " << t << " s, inside the outage");
     }
     CHECK(r.value.estimated == 100);
-    CHECK(r.value.ate_rmse_m < 0.104);
+    CHECK(r.value.ate_rmse_m < vio_run().result.ate_rmse_m);
   }
 
   SUBCASE("missing and corrupt images give frames without features, not a stop") {

@@ -101,7 +101,10 @@ struct EstimatorOptions {
   double outlier_pixels = 5.0;  // px, observations beyond this after a solve are removed
   double min_parallax_rad = 0.02;
   double min_depth = 1.0, max_depth = 120.0;  // m, accepted triangulations
-  int max_iterations = 8;
+  // 20, not 8: at 8 most window solves stopped at the limit (43 of 49 on the KITTI 0000 replica, 18 of 28 on
+  // dynavig-sim urban at 0.5 m GNSS), so no outliers were removed and a heading 20 deg off after the
+  // initialisation took ~40 keyframes to correct (0000: camera ATE 0.890 -> 0.251 m; docs/replay.md).
+  int max_iterations = 20;
   double initial_trust_region_radius = 1e12;  // LM starts near Gauss-Newton (see optimize())
   int num_threads = 1;
 
