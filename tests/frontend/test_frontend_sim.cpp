@@ -168,12 +168,10 @@ TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp ove
   CHECK(parked_static > 0);
   // Issue 6: 95 % correct, "unknown" counted as an error except where neither cue can tell (test::tellable:
   // car-frames whose true boxes carry less information on the object's scale than the class prior and whose
-  // centre shows less than min_parallax, parked cars near the direction of travel 25-45 m ahead). Not met
-  // (docs/objects.md): with the boxes' noise model corrected (2 px per edge is 2.8 px on the height) the
-  // boxes pin the scale down later, and where only the centre's parallax makes a car tellable the feature
-  // test rejects its pairs (below min_parallax from each feature's first keyframe, which comes later than
-  // the object's first frame).
-  WARN_MESSAGE(correct_judged >= 0.95, "motion state correct in " << correct_judged << " of the tellable car-frames, issue 6 asks for 0.95");
+  // centre shows less than min_parallax, parked cars near the direction of travel 25-45 m ahead). 75 of 82
+  // (91 %) before the feature test took each feature's newest posed frame (docs/objects.md); 78 of 82 since.
+  // Counting every car-frame it is not met (docs/objects.md).
+  CHECK_MESSAGE(correct_judged >= 0.95, "motion state correct in " << correct_judged << " of the tellable car-frames, issue 6 asks for 0.95");
   WARN_MESSAGE(correct >= 0.95, "motion state correct in " << correct << " of all car-frames, unknown counted as an error");
 }
 

@@ -344,3 +344,62 @@ TEST_CASE_TEMPLATE("boxes alone: short windows and bad boxes give unknown, never
   CHECK(r.state == object::MotionState::kUnknown);
   CHECK(std::isfinite(double(r.chi2)));
 }
+
+TEST_CASE_TEMPLATE("features and boxes: the static depth must fit the class's size (check_static_scale)", S, double, float) {
+  // 1 s at 10 m/s, features with 1 px noise and boxes with 1 px edge noise of the same car (class mean
+  // 3.91 x 1.62 x 1.52 m). A parked car's features meet at its true depth, so s = z_f / z_box is its true
+  // scale times how much deeper than the box's near face they lie (at most half its length over the depth);
+  // the lead car at half the ego's speed looks static to the features (the test "motion parallel ...") at
+  // twice its depth, s ~2; one oncoming at the ego's speed at half its depth, s ~0.5. Both are far outside
+  // the class's 10 % spread.
+  const S sigma_scale(0.1), length(3.91);
+  const auto check = [&](const Eigen::Vector3d& centre, const Eigen::Vector3d& velocity, double scale, unsigned seed) {
+    const auto scene = make_scene<S>(centre, velocity, 0.0, 10.0, kSigma, 11, seed);
+    const auto [T_NC, boxes] = make_boxes<S>(centre, velocity, 10.0, scale, kSigma, 11, seed);
+    const auto features = object::classify_motion_state(scene.T_NC, scene.tracks);
+    REQUIRE(features.state == object::MotionState::kStatic);
+    return object::check_static_scale(scene.T_NC, scene.tracks, features.statistic, T_NC, boxes, sigma_scale, length);
+  };
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    for (const auto& parked : std::vector<std::pair<Eigen::Vector3d, double>>{
+             {{20, -4, 0.77}, 1.0}, {{25, 3.5, 0.77}, 0.92}, {{30, -6, 0.77}, 1.14}}) {
+      const Eigen::Vector3d& centre = parked.first;  // named, not bound: INFO captures it (see above)
+      const double scale = parked.second;
+      const auto r = check(centre, Eigen::Vector3d::Zero(), scale, seed);
+      // The nearest box is at least centre.x() - 10 m - half the length (the near face) away.
+      const double deeper = 0.5 * double(length) / (centre.x() - 10.0 - 1.955);
+      INFO("parked at ", centre.transpose(), " scale ", scale, ": s ", r.scale, " chi2 ", r.chi2);
+      CHECK(r.checked);
+      CHECK(r.plausible());
+      CHECK(double(r.scale) > scale - 0.05);
+      CHECK(double(r.scale) < scale * (1.0 + deeper) + 0.05);
+    }
+    const auto lead = check({20, -3.5, 0.77}, {5, 0, 0}, 1.0, seed);
+    INFO("lead car at half the ego's speed: s ", lead.scale, " chi2 ", lead.chi2);
+    CHECK(lead.checked);
+    CHECK_FALSE(lead.plausible());
+    CHECK(double(lead.scale) > 1.8);
+    const auto oncoming = check({40, 3.5, 0.77}, {-10, 0, 0}, 1.0, seed);
+    INFO("oncoming at the ego's speed: s ", oncoming.scale, " chi2 ", oncoming.chi2);
+    CHECK_FALSE(oncoming.plausible());
+    CHECK(double(oncoming.scale) < 0.65);
+  }
+  // Nothing to check against: no boxes, no triangulable feature, only unusable boxes. Not checked, and
+  // plausible (the check only ever vetoes), never NaN.
+  const auto scene = make_scene<S>({20, -4, 0.77}, Eigen::Vector3d::Zero(), 0.0, 10.0, kSigma, 11, 4);
+  auto [T_NC, boxes] = make_boxes<S>({20, -4, 0.77}, Eigen::Vector3d::Zero(), 10.0, 1.0, kSigma, 11, 4);
+  auto r = object::check_static_scale(scene.T_NC, scene.tracks, S(0.02), T_NC, {}, sigma_scale, length);
+  CHECK_FALSE(r.checked);
+  CHECK(r.plausible());
+  r = object::check_static_scale(scene.T_NC, {}, S(0.02), T_NC, boxes, sigma_scale, length);
+  CHECK_FALSE(r.checked);
+  for (std::size_t k = 0; k < boxes.size(); ++k) {
+    if (k % 3 == 0) boxes[k].depth = std::numeric_limits<S>::quiet_NaN();
+    if (k % 3 == 1) boxes[k].relative_sigma = S(0);
+    if (k % 3 == 2) boxes[k].frame = 99;
+  }
+  r = object::check_static_scale(scene.T_NC, scene.tracks, S(0.02), T_NC, boxes, sigma_scale, length);
+  CHECK_FALSE(r.checked);
+  CHECK(std::isfinite(double(r.scale)));
+  CHECK(std::isfinite(double(r.chi2)));
+}

@@ -137,7 +137,8 @@ struct FrontendConfig {
   double keyframe_tracked_ratio = 0.3;  // features still tracked from the last keyframe / its features
   double keyframe_max_interval = 0.5;   // s since the last keyframe
 
-  // Motion state (object/motion_state.hpp) over the keyframes with a camera pose (set_camera_pose)
+  // Motion state (object/motion_state.hpp) over the keyframes with a camera pose (set_camera_pose) and each
+  // object feature's newest frame with one
   double motion_threshold = 0.1;   // relative std of the static-triangulated depth sequence
   double motion_min_parallax = 0.02;  // rad
   int motion_min_features = 3;

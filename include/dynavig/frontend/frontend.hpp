@@ -28,6 +28,7 @@
 #include <chrono>
 #include <ctime>
 #include <cmath>
+#include <deque>
 #include <map>
 #include <unordered_map>
 #include <vector>
@@ -58,7 +59,12 @@ struct Feature {
   bool in_keyframe = false;
   cv::Point2f keyframe_pt;
   std::vector<object::FeatureObservation<double>> history;  // keyframe sequence number, xy; while on an object
+  // The last kRecentFrames frames' observations (frame index, xy), while on an object: the motion test adds the
+  // newest one with a camera pose after the last keyframe, so that it sees the parallax up to the newest pose.
+  std::deque<object::FeatureObservation<double>> recent;
 };
+
+constexpr int kRecentFrames = 4;  // covers a back-end up to 3 frames behind (replay: pose_lag_frames 2)
 
 struct Corner {
   float value;
@@ -419,7 +425,7 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         if (t && t->last_frame == out.index) continue;  // its object is detected elsewhere: it slid off
         if (t) label = f.object;                        // undetected object: the feature stays on it
       }
-      if (label != f.object) f.history.clear();
+      if (label != f.object) f.history.clear(), f.recent.clear();
       f.object = label;
       if (w != i) S.features[w] = std::move(f);
       ++w;
@@ -517,6 +523,11 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     const double ratio = S.keyframe_features > 0 ? double(still) / S.keyframe_features : 0.0;
     out.keyframe = S.need_keyframe || detail::median_of(parallax) >= C.keyframe_parallax ||
                    ratio < C.keyframe_tracked_ratio || time - S.keyframe_time >= C.keyframe_max_interval;
+    for (auto& f : S.features) {
+      if (f.object < 0) continue;
+      f.recent.push_back({out.index, C.camera.unproject(Eigen::Vector2d(f.pt.x, f.pt.y)).head<2>()});
+      if (int(f.recent.size()) > detail::kRecentFrames) f.recent.pop_front();
+    }
     if (out.keyframe) {
       S.need_keyframe = false;
       S.keyframe_time = time;
@@ -526,8 +537,7 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
       for (auto& f : S.features) {
         f.in_keyframe = true, f.keyframe_pt = f.pt;
         if (f.object < 0) continue;
-        const Eigen::Vector3d b = C.camera.unproject(Eigen::Vector2d(f.pt.x, f.pt.y));
-        f.history.push_back({seq, b.head<2>()});
+        f.history.push_back({seq, f.recent.back().xy});
         if (int(f.history.size()) > C.motion_window) f.history.erase(f.history.begin());
       }
     }
@@ -569,25 +579,42 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     options.threshold = C.motion_threshold;
     options.min_parallax = C.motion_min_parallax;
     options.min_features = C.motion_min_features;
+    std::map<int, int> recent_slot;  // frame index -> index into T_NC, for the features' newest observations
     for (std::size_t d = 0; d < dets.size(); ++d) {
       const int id = ids[d];
       object::MotionState feature_state = MotionState::kUnknown, box_state = MotionState::kUnknown;
+      std::vector<object::FeatureTrack<double>> tracks;
+      double feature_statistic = 0;
       if (T_NC.size() >= 3) {
-        std::vector<object::FeatureTrack<double>> tracks;
         for (const auto& f : S.features) {
           if (f.object != id) continue;
           object::FeatureTrack<double> track;
           for (const auto& obs : f.history)
             if (obs.frame >= first && slot[std::size_t(obs.frame)] >= 0) track.push_back({slot[std::size_t(obs.frame)], obs.xy});
+          const int last_keyframe = f.history.empty() ? -1 : S.keyframe_frames[std::size_t(f.history.back().frame)];
+          for (auto r = f.recent.rbegin(); r != f.recent.rend() && r->frame > last_keyframe; ++r) {
+            const auto pose = S.poses.find(r->frame);
+            if (pose == S.poses.end()) continue;
+            const auto [extra, fresh] = recent_slot.emplace(r->frame, int(T_NC.size()));
+            if (fresh) T_NC.push_back(pose->second);
+            track.push_back({extra->second, r->xy});
+            break;
+          }
           if (track.size() >= 3) tracks.push_back(std::move(track));
         }
-        feature_state = object::classify_motion_state(T_NC, tracks, options).state;
+        const auto features = object::classify_motion_state(T_NC, tracks, options);
+        feature_state = features.state, feature_statistic = features.statistic;
       }
       if (const auto it = S.boxes.find(id); priors[d] && it != S.boxes.end()) {
         std::vector<object::BoxObservation<double>> seen;
         for (auto [index, box] : it->second)
           if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
         box_state = object::classify_box_motion(box_T_NC, seen, motion_box_options(C, priors[d]->sigma_scale)).state;
+        // The features' static verdict is blind to motion along the camera's path: kept only where the
+        // object's size at the depth it implies fits the class (check_static_scale).
+        if (feature_state == MotionState::kStatic &&
+            !object::check_static_scale(T_NC, tracks, feature_statistic, box_T_NC, seen, priors[d]->sigma_scale, priors[d]->length, options).plausible())
+          feature_state = MotionState::kUnknown;
       }
       const MotionState state = feature_state == MotionState::kMoving || box_state == MotionState::kMoving ? MotionState::kMoving
                                 : feature_state == MotionState::kStatic || box_state == MotionState::kStatic ? MotionState::kStatic

@@ -360,4 +360,66 @@ BoxMotionResult<Scalar> classify_box_motion(const std::vector<SE3<Scalar>>& T_NC
   return result;
 }
 
+// The features' static verdict against the boxes. classify_motion_state cannot tell a static object from
+// one moving parallel to the camera's translation at constant speed (the test "motion parallel to the
+// camera's translation ..."): the rays of such an object meet at the depth z v_c / (v_c - v_o) in every pair,
+// v_c the camera's and v_o the object's speed along the path (the boxes' growth has the same degeneracy).
+// Only the object's absolute size can break it: a box's prior-height depth z_box (the box taken at the class's
+// mean height) says how far the object is, to the class's height spread. At the features' static depth z_f
+// (median over the features, in that box's camera) the object would be s_k = z_f / z_box times the class
+// mean; over the boxes, s is their weighted mean (weights w_k = 1 / relative_sigma_k^2, the box heights'
+// noise), and
+//   chi2 = (s - 1)^2 / (sigma_scale^2 + 1 / sum_k w_k + (length / 2 / z_near)^2 + spread^2)
+// with sigma_scale the class prior, length / 2 how much deeper than the box's near face the features may lie
+// on an object of the class's length (at the nearest box, z_near), spread the features' relative depth noise
+// (the classifier's statistic). chi-square with 1 degree of freedom for a static object of the class.
+// Measured on dynavig-sim's urban clip and the KITTI 0001 replica (tests/frontend): a car oncoming at 9 m/s
+// (ego 8 m/s) at 40-20 m fits at s = 0.60-0.66, chi2 9.6-14.0; a parked car 1.14 times the class height, 6 m
+// to the side at 33-26 m, at s = 1.35-1.40, chi2 5.4-11.2 (its features on its 4.1 m long side); parked cars
+// of the urban clip at s = 0.91-1.16, chi2 <= 1.9. The two overlap, so a failed check is no evidence of
+// motion: the caller drops the features' verdict.
+template <typename Scalar>
+struct StaticScaleCheck {
+  bool checked = false;  // false: no feature triangulated as static, or no usable box
+  Scalar scale = Scalar(0);
+  Scalar chi2 = Scalar(0);
+  // Within chi-square's 0.99 quantile (1 degree of freedom).
+  bool plausible() const { return !checked || chi2 <= Scalar(6.635); }
+};
+
+template <typename Scalar>
+StaticScaleCheck<Scalar> check_static_scale(const std::vector<SE3<Scalar>>& T_NC, const std::vector<FeatureTrack<Scalar>>& tracks,
+                                            Scalar spread, const std::vector<SE3<Scalar>>& box_T_NC,
+                                            const std::vector<BoxObservation<Scalar>>& boxes, Scalar sigma_scale,
+                                            Scalar length, const MotionStateOptions<Scalar>& options = {}) {
+  using motion_state_detail::finite;
+  StaticScaleCheck<Scalar> check;
+  std::vector<Eigen::Matrix<Scalar, 3, 1>> points;
+  for (const auto& track : tracks) {
+    Eigen::Matrix<Scalar, 3, 1> P;
+    if (triangulate_static(T_NC, track, &P, options.min_parallax, options.min_depth)) points.push_back(P);
+  }
+  if (points.empty()) return check;
+  Scalar sum_w(0), sum_ws(0), nearest = std::numeric_limits<Scalar>::infinity();
+  std::vector<Scalar> depths;
+  for (const auto& box : boxes) {
+    if (box.frame < 0 || box.frame >= int(box_T_NC.size()) || !finite(box_T_NC[box.frame]) || !(box.depth > Scalar(0)) ||
+        !std::isfinite(double(box.depth)) || !(box.relative_sigma > Scalar(0)) || !std::isfinite(double(box.relative_sigma)))
+      continue;
+    const SE3<Scalar> T_CN = box_T_NC[box.frame].inverse();
+    depths.clear();
+    for (const auto& P : points) depths.push_back((T_CN * P).z());
+    const Scalar w = Scalar(1) / (box.relative_sigma * box.relative_sigma);
+    sum_w += w, sum_ws += w * motion_state_detail::median(depths) / box.depth;
+    nearest = std::min(nearest, box.depth);
+  }
+  if (!(sum_w > Scalar(0))) return check;
+  const Scalar extent = length / (Scalar(2) * nearest);
+  const Scalar variance = sigma_scale * sigma_scale + Scalar(1) / sum_w + extent * extent + spread * spread;
+  check.scale = sum_ws / sum_w;
+  check.chi2 = (check.scale - Scalar(1)) * (check.scale - Scalar(1)) / variance;
+  check.checked = std::isfinite(double(check.chi2));
+  return check;
+}
+
 }  // namespace dynavig::object
