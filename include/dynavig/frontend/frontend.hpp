@@ -610,8 +610,8 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         for (auto [index, box] : it->second)
           if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
         box_state = object::classify_box_motion(box_T_NC, seen, motion_box_options(C, priors[d]->sigma_scale)).state;
-        // The features' static verdict is blind to motion along the camera's path: kept only where the
-        // object's size at the depth it implies fits the class (check_static_scale).
+        // The features' static verdict is blind to motion along the camera's path: dropped where the object's
+        // size at the depth it implies does not fit the class (check_static_scale; kept without a usable box).
         if (feature_state == MotionState::kStatic &&
             !object::check_static_scale(T_NC, tracks, feature_statistic, box_T_NC, seen, priors[d]->sigma_scale, priors[d]->length, options).plausible())
           feature_state = MotionState::kUnknown;
