@@ -374,10 +374,10 @@ BoxMotionResult<Scalar> classify_box_motion(const std::vector<SE3<Scalar>>& T_NC
 // on an object of the class's length (at the nearest box, z_near), spread the features' relative depth noise
 // (the classifier's statistic). chi-square with 1 degree of freedom for a static object of the class.
 // Measured on dynavig-sim's urban clip and the KITTI 0001 replica (tests/frontend): a car oncoming at 9 m/s
-// (ego 8 m/s) at 40-20 m fits at s = 0.60-0.66, chi2 9.6-14.0; a parked car 1.14 times the class height, 6 m
-// to the side at 33-26 m, at s = 1.35-1.40, chi2 5.4-11.2 (its features on its 4.1 m long side); parked cars
-// of the urban clip at s = 0.91-1.16, chi2 <= 1.9. The two overlap, so a failed check is no evidence of
-// motion: the caller drops the features' verdict.
+// (ego 8 m/s) 35-25 m ahead fits at s = 0.60-0.66, chi2 9.6-14.0 (with 2 px box noise); a parked car 1.14
+// times the class height, 6 m to the side at 33-26 m, at s = 1.35-1.40, chi2 5.4-11.2 (its features on its
+// 4.1 m long side); the urban clip's parked cars at s = 0.97-1.10. The two overlap, so a failed check is no
+// evidence of motion: the caller drops the features' verdict.
 template <typename Scalar>
 struct StaticScaleCheck {
   bool checked = false;  // false: no feature triangulated as static, or no usable box
