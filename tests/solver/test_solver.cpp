@@ -82,7 +82,7 @@ void check_schur_step(solver::Problem<double>& problem, std::initializer_list<do
   }
 }
 
-// Points seen through blocks of tangent sizes without fixed Schur kernels (2, 5) beside a fixed one (4):
+// Points seen through blocks of tangent sizes without fixed Schur kernels (2, 5) beside fixed ones (4, 6, 9):
 // r = P + 0.1 sin(P) + B x - z for each (point, block) pair, B fixed per pair; a prior on every block.
 template <int N>
 struct OffsetObservation {
@@ -111,6 +111,8 @@ struct OddSizedScene {
   std::vector<Eigen::Vector2d> twos;
   std::vector<Eigen::Vector4d> fours;
   std::vector<Eigen::Matrix<double, 5, 1>> fives;
+  std::vector<Eigen::Matrix<double, 6, 1>> sixes;
+  std::vector<Eigen::Matrix<double, 9, 1>> nines;
 };
 template <int N, typename Vec>
 void observe(solver::Problem<double>& problem, int point, Vec& x, std::mt19937& rng) {
@@ -131,15 +133,19 @@ void build_odd_sized_problem(OddSizedScene& scene, solver::Problem<double>& prob
   scene.twos.assign(3, Eigen::Vector2d::Zero());
   scene.fours.assign(3, Eigen::Vector4d::Zero());
   scene.fives.assign(3, Eigen::Matrix<double, 5, 1>::Zero());
+  scene.sixes.assign(3, Eigen::Matrix<double, 6, 1>::Zero());
+  scene.nines.assign(3, Eigen::Matrix<double, 9, 1>::Zero());
   for (auto& p : scene.points) {
     p = Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
     const int id = problem.add_parameter_block<solver::Euclidean<3>>(p.data());
     REQUIRE(problem.set_eliminated(id));
     const int k = int(&p - scene.points.data());
     observe<2>(problem, id, scene.twos[std::size_t(k % 3)], rng);
+    observe<9>(problem, id, scene.nines[std::size_t((k + 1) % 3)], rng);  // first: a 9-column block left of the others
     observe<4>(problem, id, scene.fours[std::size_t((k + 1) % 3)], rng);
     observe<5>(problem, id, scene.fives[std::size_t(k % 3)], rng);
     observe<2>(problem, id, scene.twos[std::size_t((k + 2) % 3)], rng);
+    observe<6>(problem, id, scene.sixes[std::size_t(k % 3)], rng);
   }
   auto prior = [&](auto& blocks, auto size) {
     constexpr int N = decltype(size)::value;
@@ -151,6 +157,8 @@ void build_odd_sized_problem(OddSizedScene& scene, solver::Problem<double>& prob
   prior(scene.twos, std::integral_constant<int, 2>());
   prior(scene.fours, std::integral_constant<int, 4>());
   prior(scene.fives, std::integral_constant<int, 5>());
+  prior(scene.sixes, std::integral_constant<int, 6>());
+  prior(scene.nines, std::integral_constant<int, 9>());
 }
 
 }  // namespace
@@ -211,7 +219,7 @@ TEST_CASE("the Schur step equals the full normal equations' for blocks without f
   OddSizedScene scene;
   solver::Problem<double> problem;
   build_odd_sized_problem(scene, problem);
-  check_schur_step(problem, {0.0, 1e-2}, 2 * 3 + 4 * 3 + 5 * 3 + 3 * 30);
+  check_schur_step(problem, {0.0, 1e-2}, 2 * 3 + 4 * 3 + 5 * 3 + 6 * 3 + 9 * 3 + 3 * 30);
 }
 
 TEST_CASE("dense, CHOLMOD, simplicial and supernodal back ends give the same step") {
@@ -380,45 +388,78 @@ TEST_CASE("the supernodal back end on one block, and on none") {
   CHECK(x.size() == 0);
 }
 
-TEST_CASE("the AVX2 Schur pass gives bit-identical solutions to the portable one") {
-  // On CPUs without AVX2 (and builds for other architectures) both runs take the portable path.
+TEST_CASE("the AVX-512 and AVX2 Schur passes give bit-identical solutions to the portable one") {
+  // Each run is limited to one kernel level; a CPU without a level runs the next narrower one for it.
+  const std::vector<int> levels = {solver::detail::kSimdAvx512, solver::detail::kSimdAvx2, solver::detail::kSimdPortable};
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  MESSAGE("this CPU has AVX-512F: " << bool(__builtin_cpu_supports("avx512f")) << ", AVX2: " << bool(__builtin_cpu_supports("avx2")));
+#else
+  MESSAGE("portable build: every level runs the portable kernels");
+#endif
+  // The states solve() leaves at each level, the solver limited to it.
+  auto at_each_level = [&](auto solve) {
+    std::vector<decltype(solve())> states;
+    for (int level : levels) {
+      solver::detail::simd_level_limit() = level;
+      states.push_back(solve());
+    }
+    solver::detail::simd_level_limit() = solver::detail::kSimdAvx512;
+    return states;
+  };
+  auto run = [](solver::Problem<double>& problem, int iterations) {
+    solver::SolverOptions options;
+    options.max_iterations = iterations;
+    solver::Solver<double>().solve(problem, options);
+  };
   const BAScene scene = make_ba_scene(10, 300, 1.0, 9);
-  std::vector<BAState> results;
-  for (bool simd : {true, false}) {
-    solver::detail::simd_dispatch_allowed() = simd;
+  const auto ba_results = at_each_level([&] {
     BAState state = perturbed_state(scene, 0.02, 0.2, 0.2, 10);
     solver::Problem<double> problem;
     build_ba_problem(scene, state, problem);
-    solver::SolverOptions options;
-    options.max_iterations = 8;
-    solver::Solver<double>().solve(problem, options);
-    results.push_back(state);
-  }
-  CHECK(std::memcmp(results[1].cameras.data(), results[0].cameras.data(), results[0].cameras.size() * 7 * sizeof(double)) == 0);
-  CHECK(std::memcmp(results[1].points.data(), results[0].points.data(), results[0].points.size() * 3 * sizeof(double)) == 0);
+    run(problem, 8);
+    return state;
+  });
   // Blocks of 1, 4 and 6 coupled to the points (a window with objects): the kernels chosen per block pair.
   const test::WindowProblem window(test::WindowSpec{});
-  std::vector<test::WindowProblem::State> window_results;
-  for (bool simd : {true, false}) {
-    solver::detail::simd_dispatch_allowed() = simd;
+  const auto window_results = at_each_level([&] {
     test::WindowProblem::State state = window.initial();
     solver::Problem<double> problem;
     test::SolverSink sink{problem};
     window.emit(state, sink);
-    solver::SolverOptions options;
-    options.max_iterations = 5;
-    solver::Solver<double>().solve(problem, options);
-    window_results.push_back(state);
-  }
-  solver::detail::simd_dispatch_allowed() = true;
-  auto same = [](const auto& a, const auto& b) {
-    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+    run(problem, 5);
+    return state;
+  });
+  // Rows of 2, 4, 5, 6 and 9 beside columns of all five sizes (the 8-wide kernel's runtime column counts).
+  const auto odd_results = at_each_level([&] {
+    OddSizedScene odd;
+    solver::Problem<double> problem;
+    build_odd_sized_problem(odd, problem);
+    run(problem, 5);
+    return odd;
+  });
+  // Each level's fields equal the portable run's (the last) bit for bit.
+  auto same_as_portable = [&](const auto& states, auto... fields) {
+    const std::size_t portable = levels.size() - 1;
+    for (std::size_t i = 0; i < portable; ++i) {
+      CAPTURE(levels[i]);
+      auto same = [&](auto field) {
+        const auto& a = states[i].*field;
+        const auto& b = states[portable].*field;
+        return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0;
+      };
+      const bool equal[] = {same(fields)...};
+      for (std::size_t f = 0; f < sizeof...(fields); ++f) {
+        CAPTURE(f);
+        CHECK(equal[f]);
+      }
+    }
   };
-  CHECK(same(window_results[0].poses, window_results[1].poses));
-  CHECK(same(window_results[0].object_poses, window_results[1].object_poses));
-  CHECK(same(window_results[0].scales, window_results[1].scales));
-  CHECK(same(window_results[0].object_points, window_results[1].object_points));
-  CHECK(same(window_results[0].points, window_results[1].points));
+  same_as_portable(ba_results, &BAState::cameras, &BAState::points);
+  using WindowState = test::WindowProblem::State;
+  same_as_portable(window_results, &WindowState::poses, &WindowState::object_poses, &WindowState::scales,
+                   &WindowState::object_points, &WindowState::points);
+  same_as_portable(odd_results, &OddSizedScene::points, &OddSizedScene::twos, &OddSizedScene::fours, &OddSizedScene::fives,
+                   &OddSizedScene::sixes, &OddSizedScene::nines);
 }
 
 TEST_CASE("a solver kept across problems gives the solutions of a new one") {

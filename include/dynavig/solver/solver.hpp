@@ -40,15 +40,19 @@
 #define DYNAVIG_SOLVER_AVX2_DISPATCH 0
 #endif
 #endif
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+#include <immintrin.h>
+#endif
 
 namespace dynavig::solver {
 
 namespace detail {
-// Whether the solver may take its run-time dispatched AVX2 paths (they give bit-identical results);
-// tests switch it off to compare them with the portable path on the same CPU.
-inline std::atomic<bool>& simd_dispatch_allowed() {
-  static std::atomic<bool> allowed{true};
-  return allowed;
+// The widest run-time dispatched Schur kernels the solver may take where the CPU has them: kSimdAvx512,
+// kSimdAvx2 or kSimdPortable. All give bit-identical results; tests lower it to compare them on one CPU.
+enum SimdLevel : int { kSimdPortable = 0, kSimdAvx2 = 1, kSimdAvx512 = 2 };
+inline std::atomic<int>& simd_level_limit() {
+  static std::atomic<int> limit{kSimdAvx512};
+  return limit;
 }
 }  // namespace detail
 
@@ -431,8 +435,10 @@ class Solver {
     // The common tangent size of the blocks that points couple to (the only blocks the Schur kernels see),
     // 0 if they differ; other free blocks (e.g. a navigation state's speed-bias block) may have any size.
     uniform_tangent_ = -1;
+    max_coupled_tangent_ = 0;
     for (const PointEntry& entry : point_entries_) {
       uniform_tangent_ = uniform_tangent_ < 0 || uniform_tangent_ == entry.tangent ? entry.tangent : 0;
+      max_coupled_tangent_ = std::max(max_coupled_tangent_, entry.tangent);
     }
     // Blocks coupled to points, in offset order. The Schur pass accumulates their blocks of S in packed_, the
     // lower block triangle by row blocks: row block a is the t_a x (t_0 + ... + t_a) matrix of its blocks
@@ -864,7 +870,8 @@ class Solver {
   // poses, 9: BAL cameras) fixes every block size at compile time; otherwise each block's row size picks a
   // kernel, and its column size a kernel for each pair. In double, on x86 CPUs with AVX2 (checked at run
   // time; the binary stays portable), each row kernel is compiled for AVX2 with a 4-wide block kernel: the
-  // same operations in the same order, no FMA, so the result is bit-identical to the SSE2 path.
+  // same operations in the same order, no FMA, so the result is bit-identical to the SSE2 path. With
+  // AVX-512F, rows of 4 and 6 (poses) take the 8-wide kernel, bit-identical too (schur_point_row_avx512).
   void schur_points(int lo, int hi) {
     switch (uniform_tangent_) {
       case 6: schur_points_sized<6>(lo, hi); return;
@@ -873,16 +880,19 @@ class Solver {
     }
   }
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-  static bool simd_dispatch_enabled() {
-    static const bool has = __builtin_cpu_supports("avx2");
-    return has && detail::simd_dispatch_allowed().load(std::memory_order_relaxed);
+  static int simd_level() {
+    static const int has = __builtin_cpu_supports("avx512f") ? detail::kSimdAvx512
+                           : __builtin_cpu_supports("avx2")  ? detail::kSimdAvx2
+                                                             : detail::kSimdPortable;
+    return std::min(has, detail::simd_level_limit().load(std::memory_order_relaxed));
   }
 #endif
   template <int T>
   void schur_points_sized(int lo, int hi) {
-    bool wide = false;
+    int simd = 0;
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-    if constexpr (std::is_same_v<Scalar, double>) wide = simd_dispatch_enabled();
+    if constexpr (std::is_same_v<Scalar, double>) simd = simd_level();
+    if (max_coupled_tangent_ > 9) simd = std::min(simd, int(detail::kSimdAvx2));
 #endif
     for (int p = 0; p < num_points_; ++p) {
       const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
@@ -892,13 +902,13 @@ class Solver {
         if (offset < lo) continue;
         if (offset >= hi) break;
         if constexpr (T != Eigen::Dynamic) {
-          schur_point_row<T, T>(wide, p, entries, a);
+          schur_point_row<T, T>(simd, p, entries, a);
         } else {
           switch (entries[a].tangent) {
-            case 1: schur_point_row<1, T>(wide, p, entries, a); break;
-            case 4: schur_point_row<4, T>(wide, p, entries, a); break;
-            case 6: schur_point_row<6, T>(wide, p, entries, a); break;
-            case 9: schur_point_row<9, T>(wide, p, entries, a); break;
+            case 1: schur_point_row<1, T>(simd, p, entries, a); break;
+            case 4: schur_point_row<4, T>(simd, p, entries, a); break;
+            case 6: schur_point_row<6, T>(simd, p, entries, a); break;
+            case 9: schur_point_row<9, T>(simd, p, entries, a); break;
             default: schur_point_row_dynamic(p, entries, a); break;
           }
         }
@@ -908,13 +918,16 @@ class Solver {
   // One function per row size and kernel (each its own inlining budget: in one function, GCC stopped
   // inlining the kernels).
   template <int R, int T>
-  EIGEN_ALWAYS_INLINE void schur_point_row(bool wide, int p, const PointEntry* entries, int a) {
+  EIGEN_ALWAYS_INLINE void schur_point_row(int simd, int p, const PointEntry* entries, int a) {
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
     if constexpr (std::is_same_v<Scalar, double>) {
-      if (wide) return schur_point_row_avx2<R, T>(p, entries, a);
+      if constexpr (R == 4 || R == 6) {
+        if (simd >= detail::kSimdAvx512) return schur_point_row_avx512<R, T>(p, entries, a);
+      }
+      if (simd >= detail::kSimdAvx2) return schur_point_row_avx2<R, T>(p, entries, a);
     }
 #endif
-    (void)wide;
+    (void)simd;
     schur_point_row_portable<R, T>(p, entries, a);
   }
   template <int R, int T>
@@ -1033,6 +1046,144 @@ class Solver {
       schur_block_update_avx2<R, C, kLower, J + 1>(block, Y, W);
     }
   }
+#endif
+
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+// GCC 12's AVX-512 header fills unused lanes from a self-initialised value, which its warnings flag in every
+// intrinsic inlined here (GCC bug 105593).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+  // The row kernel on 8-wide AVX-512 vectors for the row blocks of 4 and 6 (camera and object poses): a
+  // block's columns are taken two at a time as one run of memory, 8 or 12 entries (a vector, or a vector and
+  // the low half of one), with Y's rows and W's two columns spread over the lanes to match. The AVX2 kernel
+  // needs twice the vectors for the same entries. No masked loads or stores in the pass: a masked 8-wide store
+  // of a 6-row column held up every following load within its 64 bytes, masked lanes too (the pass ran 4
+  // times slower, bench/RESULTS.md). Per entry the operations and their order are the portable path's; the
+  // multiplies, adds and subtracts carry an explicit round-to-nearest (the default mode) so that the compiler,
+  // which may contract plain vector arithmetic into AVX-512F's FMA, cannot: a fused sum differs in the last
+  // bit.
+  static constexpr int kRoundNearest = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+  __attribute__((target("avx512f"))) static inline __m512d mul8(__m512d x, __m512d y) {
+    return _mm512_mul_round_pd(x, y, kRoundNearest);
+  }
+  __attribute__((target("avx512f"))) static inline __m512d add8(__m512d x, __m512d y) {
+    return _mm512_add_round_pd(x, y, kRoundNearest);
+  }
+  __attribute__((target("avx512f"))) static inline __m512d sub8(__m512d x, __m512d y) {
+    return _mm512_sub_round_pd(x, y, kRoundNearest);
+  }
+  // s - ((y0 w0 + y1 w1) + y2 w2), the portable kernel's per-entry arithmetic.
+  __attribute__((target("avx512f"))) static inline __m512d minus_update(__m512d s, const __m512d* y, const __m512d* w) {
+    return sub8(s, add8(add8(mul8(y[0], w[0]), mul8(y[1], w[1])), mul8(y[2], w[2])));
+  }
+  static constexpr __mmask8 lanes_below(int n) { return __mmask8(n >= 8 ? 0xffu : (1u << n) - 1u); }
+  __attribute__((target("avx512f"))) static inline __m512d load_low4(const double* x) {
+    return _mm512_zextpd256_pd512(_mm256_loadu_pd(x));
+  }
+  __attribute__((target("avx512f"))) static inline void store_low4(double* x, __m512d v) {
+    _mm256_storeu_pd(x, _mm512_castpd512_pd256(v));
+  }
+
+  // Y_a (R x 3) spread over the lanes of the runs the kernel updates, per column k of Y: pair, a column pair's
+  // first 8 entries (rows 0..R-1 of the first column, then rows 0..7-R of the second); rest, R = 6: the
+  // pair's last 4 (rows 2..5 of the second column); single, a last odd column's rows 0..3 (lanes 0..3);
+  // single_rest, R = 6: its rows 4, 5 (lanes 0, 1).
+  struct SpreadY {
+    __m512d pair[3], rest[3], single[3], single_rest[3];
+  };
+  // block (R x cols, column-major) -= Y W^T for R = 4 or 6; W cols x 3, column-major.
+  template <int R>
+  __attribute__((target("avx512f"))) EIGEN_ALWAYS_INLINE static void schur_columns_avx512(int cols, double* block,
+                                                                                          const SpreadY& y,
+                                                                                          const double* W) {
+    // W's columns k with the first 8 rows in the lanes of one vector (the pairs' columns: cols <= 9,
+    // schur_points_sized), a pair's lanes picked from it by one permute each. (W_ is not written in the pass,
+    // so its masked loads hold nothing up.)
+    __m512d w_columns[3];
+    for (int k = 0; k < 3; ++k) w_columns[k] = _mm512_maskz_loadu_pd(lanes_below(cols), W + k * cols);
+    const __m512i pair_lanes = R == 6 ? _mm512_setr_epi64(0, 0, 0, 0, 0, 0, 1, 1) : _mm512_setr_epi64(0, 0, 0, 0, 1, 1, 1, 1);
+    int j = 0;
+    for (; j + 1 < cols; j += 2) {
+      double* run = block + std::size_t(j) * R;
+      const __m512i lanes = _mm512_add_epi64(pair_lanes, _mm512_set1_epi64(j));
+      __m512d w[3];
+      for (int k = 0; k < 3; ++k) w[k] = _mm512_permutexvar_pd(lanes, w_columns[k]);
+      _mm512_storeu_pd(run, minus_update(_mm512_loadu_pd(run), y.pair, w));
+      if constexpr (R == 6) {  // rows 2..5 of the second column
+        for (int k = 0; k < 3; ++k) w[k] = _mm512_set1_pd(W[k * cols + j + 1]);
+        store_low4(run + 8, minus_update(load_low4(run + 8), y.rest, w));
+      }
+    }
+    if (j < cols) {  // a last single column: rows 0..3, then (R = 6) rows 4, 5
+      double* column = block + std::size_t(j) * R;
+      __m512d w[3];
+      for (int k = 0; k < 3; ++k) w[k] = _mm512_set1_pd(W[k * cols + j]);
+      store_low4(column, minus_update(load_low4(column), y.single, w));
+      if constexpr (R == 6) {
+        const __m512d s = _mm512_zextpd128_pd512(_mm_loadu_pd(column + 4));
+        _mm_storeu_pd(column + 4, _mm512_castpd512_pd128(minus_update(s, y.single_rest, w)));
+      }
+    }
+  }
+  // schur_point_row_body on these kernels (R = 4 or 6). The diagonal block is updated whole: S is read
+  // through its lower triangle only.
+  template <int R, int T>
+  __attribute__((target("avx512f"))) void schur_point_row_avx512(int p, const PointEntry* entries, int a) {
+    static_assert(R == 4 || R == 6, "kernels for 4 and 6 rows");
+    constexpr __mmask8 kRows = lanes_below(R);
+    const PointEntry& ea = entries[a];
+    const double* Wa = W_.data() + ea.slot;
+    const double* Vinv = Vinv_.data() + 9 * std::size_t(p);
+    const double* gp = g_points_.data() + 3 * std::size_t(p);
+    // Y_a = W_a (V + lambda D)^-1 by columns, rows in lanes 0..R-1 (W_ is not written in the pass, so its
+    // masked loads hold nothing up).
+    const __m512d wa[3] = {_mm512_maskz_loadu_pd(kRows, Wa), _mm512_maskz_loadu_pd(kRows, Wa + R),
+                           _mm512_maskz_loadu_pd(kRows, Wa + 2 * R)};
+    __m512d y[3];
+    for (int k = 0; k < 3; ++k) {
+      const __m512d v[3] = {_mm512_set1_pd(Vinv[3 * k]), _mm512_set1_pd(Vinv[3 * k + 1]), _mm512_set1_pd(Vinv[3 * k + 2])};
+      y[k] = add8(add8(mul8(wa[0], v[0]), mul8(wa[1], v[1])), mul8(wa[2], v[2]));
+    }
+    const __m512i pair_index = R == 6 ? _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 0, 1) : _mm512_setr_epi64(0, 1, 2, 3, 0, 1, 2, 3);
+    const __m512i rest_index = _mm512_setr_epi64(2, 3, 4, 5, 2, 3, 4, 5);
+    const __m512i single_rest_index = _mm512_setr_epi64(4, 5, 4, 5, 4, 5, 4, 5);
+    SpreadY spread;
+    for (int k = 0; k < 3; ++k) {
+      spread.pair[k] = _mm512_permutexvar_pd(pair_index, y[k]);
+      spread.rest[k] = _mm512_permutexvar_pd(rest_index, y[k]);
+      spread.single[k] = y[k];
+      spread.single_rest[k] = _mm512_permutexvar_pd(single_rest_index, y[k]);
+    }
+    // rhs_a += Y_a g_p: rows 0..3, then (R = 6) rows 4, 5
+    const __m512d g[3] = {_mm512_set1_pd(gp[0]), _mm512_set1_pd(gp[1]), _mm512_set1_pd(gp[2])};
+    const __m512d rhs_update = add8(add8(mul8(y[0], g[0]), mul8(y[1], g[1])), mul8(y[2], g[2]));
+    double* rhs = rhs_.data() + ea.offset;
+    store_low4(rhs, add8(load_low4(rhs), rhs_update));
+    if constexpr (R == 6) {
+      const __m512d high = _mm512_zextpd128_pd512(_mm_loadu_pd(rhs + 4));
+      _mm_storeu_pd(rhs + 4, _mm512_castpd512_pd128(add8(high, _mm512_permutexvar_pd(single_rest_index, rhs_update))));
+    }
+    double* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
+    for (int c = 0; c <= a; ++c) {
+      const PointEntry& ec = entries[c];
+      double* block = row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]);
+      const double* Wc = W_.data() + ec.slot;
+      const int cols = T != Eigen::Dynamic ? T : ec.tangent;
+      switch (cols) {  // constant column counts unroll the kernel
+        case 1: schur_columns_avx512<R>(1, block, spread, Wc); break;
+        case 4: schur_columns_avx512<R>(4, block, spread, Wc); break;
+        case 6: schur_columns_avx512<R>(6, block, spread, Wc); break;
+        case 9: schur_columns_avx512<R>(9, block, spread, Wc); break;
+        default: schur_columns_avx512<R>(cols, block, spread, Wc); break;
+      }
+    }
+  }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 #endif
 
   // block -= Y W^T for a contiguous column-major R x C block and column-major Y (R x 3), W (C x 3), column by
@@ -1246,6 +1397,7 @@ class Solver {
   std::vector<std::size_t> packed_row_begin_;
   std::vector<Scalar> packed_;  // the coupled lower blocks of S during the Schur pass (build_structure)
   int uniform_tangent_ = 0;
+  int max_coupled_tangent_ = 0;  // the largest block coupled to points (the AVX-512 kernel takes up to 9)
   // The lower blocks of S's block pattern (couplings by a residual or a shared point; H's pattern is a part
   // of it) by row block, then column, with the row block of rank r at [pattern_row_begin_[r], [r + 1]).
   // With a sparse back end the stages touch these blocks of H_ and S_ only; empty with the dense one, which
