@@ -1099,9 +1099,9 @@ class Solver {
   __attribute__((target("avx512f"))) EIGEN_ALWAYS_INLINE static void schur_columns_avx512(int cols, double* block,
                                                                                           const SpreadY& y,
                                                                                           const double* W) {
-    // W's columns k with the first 8 rows in the lanes of one vector (the pairs' columns: cols <= 9,
-    // schur_points_sized), a pair's lanes picked from it by one permute each. (W_ is not written in the pass,
-    // so its masked loads hold nothing up.)
+    // Column k of W (one entry per column of the block) in the lanes of one vector, its first 8 entries: all
+    // that the pairs read, as cols <= 9 (schur_points_sized). A pair's lanes are picked from it by one permute
+    // per k. (W_ is not written in the pass, so its masked loads hold nothing up.)
     __m512d w_columns[3];
     for (int k = 0; k < 3; ++k) w_columns[k] = _mm512_maskz_loadu_pd(lanes_below(cols), W + k * cols);
     const __m512i pair_lanes = R == 6 ? _mm512_setr_epi64(0, 0, 0, 0, 0, 0, 1, 1) : _mm512_setr_epi64(0, 0, 0, 0, 1, 1, 1, 1);
