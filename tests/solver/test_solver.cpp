@@ -141,7 +141,7 @@ void build_odd_sized_problem(OddSizedScene& scene, solver::Problem<double>& prob
     REQUIRE(problem.set_eliminated(id));
     const int k = int(&p - scene.points.data());
     observe<2>(problem, id, scene.twos[std::size_t(k % 3)], rng);
-    observe<9>(problem, id, scene.nines[std::size_t((k + 1) % 3)], rng);  // first: a 9-column block left of the others
+    observe<9>(problem, id, scene.nines[std::size_t((k + 1) % 3)], rng);  // before the 4- and 6-dim blocks: 9 columns left of their rows
     observe<4>(problem, id, scene.fours[std::size_t((k + 1) % 3)], rng);
     observe<5>(problem, id, scene.fives[std::size_t(k % 3)], rng);
     observe<2>(problem, id, scene.twos[std::size_t((k + 2) % 3)], rng);
