@@ -1075,9 +1075,13 @@ class Solver {
   __attribute__((target("avx512f"))) static inline __m512d sub8(__m512d x, __m512d y) {
     return _mm512_sub_round_pd(x, y, kRoundNearest);
   }
+  // (a0 b0 + a1 b1) + a2 b2, the portable kernels' order.
+  __attribute__((target("avx512f"))) static inline __m512d sum3(const __m512d* a, const __m512d* b) {
+    return add8(add8(mul8(a[0], b[0]), mul8(a[1], b[1])), mul8(a[2], b[2]));
+  }
   // s - ((y0 w0 + y1 w1) + y2 w2), the portable kernel's per-entry arithmetic.
   __attribute__((target("avx512f"))) static inline __m512d minus_update(__m512d s, const __m512d* y, const __m512d* w) {
-    return sub8(s, add8(add8(mul8(y[0], w[0]), mul8(y[1], w[1])), mul8(y[2], w[2])));
+    return sub8(s, sum3(y, w));
   }
   static constexpr __mmask8 lanes_below(int n) { return __mmask8(n >= 8 ? 0xffu : (1u << n) - 1u); }
   __attribute__((target("avx512f"))) static inline __m512d load_low4(const double* x) {
@@ -1145,7 +1149,7 @@ class Solver {
     __m512d y[3];
     for (int k = 0; k < 3; ++k) {
       const __m512d v[3] = {_mm512_set1_pd(Vinv[3 * k]), _mm512_set1_pd(Vinv[3 * k + 1]), _mm512_set1_pd(Vinv[3 * k + 2])};
-      y[k] = add8(add8(mul8(wa[0], v[0]), mul8(wa[1], v[1])), mul8(wa[2], v[2]));
+      y[k] = sum3(wa, v);
     }
     const __m512i pair_index = R == 6 ? _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 0, 1) : _mm512_setr_epi64(0, 1, 2, 3, 0, 1, 2, 3);
     const __m512i rest_index = _mm512_setr_epi64(2, 3, 4, 5, 2, 3, 4, 5);
@@ -1159,7 +1163,7 @@ class Solver {
     }
     // rhs_a += Y_a g_p: rows 0..3, then (R = 6) rows 4, 5
     const __m512d g[3] = {_mm512_set1_pd(gp[0]), _mm512_set1_pd(gp[1]), _mm512_set1_pd(gp[2])};
-    const __m512d rhs_update = add8(add8(mul8(y[0], g[0]), mul8(y[1], g[1])), mul8(y[2], g[2]));
+    const __m512d rhs_update = sum3(y, g);
     double* rhs = rhs_.data() + ea.offset;
     store_low4(rhs, add8(load_low4(rhs), rhs_update));
     if constexpr (R == 6) {
