@@ -47,6 +47,8 @@ estimator:
   max_depth: 120.0
   # LM iterations per window solve, at most; >= 1
   max_iterations: 20
+  # a window solve stops when |cost change| / cost falls below this; in [0, 1]
+  function_tolerance: 1e-09
   # LM's initial trust region radius (large: starts near Gauss-Newton); > 0
   initial_trust_region_radius: 1e+12
   # solver threads; in [1, 256]

@@ -139,6 +139,8 @@ void visit_config(V& v, EstimatorOptions& o) {
   v.value("max_depth", o.max_depth, positive(), "farthest accepted triangulated depth, m (> min_depth)");
   v.check(o.max_depth > o.min_depth, "max_depth", "must be greater than min_depth");
   v.value("max_iterations", o.max_iterations, at_least(1), "LM iterations per window solve, at most");
+  v.value("function_tolerance", o.function_tolerance, closed(0.0, 1.0),
+          "a window solve stops when |cost change| / cost falls below this");
   v.value("initial_trust_region_radius", o.initial_trust_region_radius, positive(),
           "LM's initial trust region radius (large: starts near Gauss-Newton)");
   v.value("num_threads", o.num_threads, closed(1, 256), "solver threads");

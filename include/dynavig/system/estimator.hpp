@@ -105,6 +105,7 @@ struct EstimatorOptions {
   // dynavig-sim urban at 0.5 m GNSS), so no outliers were removed and a heading 20 deg off after the
   // initialisation took ~40 keyframes to correct (0000: camera ATE 0.890 -> 0.251 m; docs/replay.md).
   int max_iterations = 20;
+  double function_tolerance = 1e-9;  // a window solve stops when |cost change| / cost falls below it
   double initial_trust_region_radius = 1e12;  // LM starts near Gauss-Newton (see optimize())
   int num_threads = 1;
 
@@ -724,7 +725,7 @@ class Estimator {
     if (views < 6) return;  // too few for an attitude: the window's solve starts from the prediction
     solver::SolverOptions sopt;
     sopt.max_iterations = options_.max_iterations;
-    sopt.function_tolerance = 1e-9;
+    sopt.function_tolerance = options_.function_tolerance;
     solver::Solver<double> solver;
     solver.solve(problem, sopt);
   }
@@ -853,7 +854,7 @@ class Estimator {
     // diagonal damping lambda diag(H) at Ceres' default radius (1e4) would suppress the rigid shift GNSS asks
     // for by ~1e6. Starting near Gauss-Newton (the window starts close to its optimum) avoids that.
     sopt.initial_trust_region_radius = options_.initial_trust_region_radius;
-    sopt.function_tolerance = 1e-9;
+    sopt.function_tolerance = options_.function_tolerance;
     const solver::SolverSummary summary = window_solver_.solve(problem, sopt);
     ++stats_.solves;
     if (!summary.converged() && summary.termination != solver::Termination::kMaxIterations) ++stats_.failed_solves;
