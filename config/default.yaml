@@ -48,7 +48,7 @@ estimator:
   # LM iterations per window solve, at most; >= 1
   max_iterations: 20
   # a window solve stops when |cost change| / cost falls below this; in [0, 1]
-  function_tolerance: 1e-09
+  function_tolerance: 1e-06
   # LM's initial trust region radius (large: starts near Gauss-Newton); > 0
   initial_trust_region_radius: 1e+12
   # solver threads; in [1, 256]

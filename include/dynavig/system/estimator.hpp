@@ -105,7 +105,10 @@ struct EstimatorOptions {
   // dynavig-sim urban at 0.5 m GNSS), so no outliers were removed and a heading 20 deg off after the
   // initialisation took ~40 keyframes to correct (0000: camera ATE 0.890 -> 0.251 m; docs/replay.md).
   int max_iterations = 20;
-  double function_tolerance = 1e-9;  // a window solve stops when |cost change| / cost falls below it
+  // A window solve stops when |cost change| / cost falls below it. 1e-6 (Ceres' default), not 1e-9: on five
+  // KITTI replicas x four GNSS seeds the camera ATE was level (paired differences -0.022 to +0.001 m) at 12-26 %
+  // less back-end time a keyframe; at 1e-9 most solves ran to max_iterations (docs/replay.md).
+  double function_tolerance = 1e-6;
   double initial_trust_region_radius = 1e12;  // LM starts near Gauss-Newton (see optimize())
   int num_threads = 1;
 
