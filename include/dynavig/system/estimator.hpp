@@ -107,7 +107,8 @@ struct EstimatorOptions {
   int max_iterations = 20;
   // A window solve stops when |cost change| / cost falls below it. 1e-6 (Ceres' default), not 1e-9: on five
   // KITTI replicas x four GNSS seeds the camera ATE was level (paired differences -0.022 to +0.001 m) at 12-26 %
-  // less back-end time a keyframe; at 1e-9 most solves ran to max_iterations (docs/replay.md).
+  // less back-end time a keyframe; the steps past 1e-6 changed the cost by far less than one whitened unit
+  // (docs/replay.md).
   double function_tolerance = 1e-6;
   double initial_trust_region_radius = 1e12;  // LM starts near Gauss-Newton (see optimize())
   int num_threads = 1;
