@@ -5,7 +5,9 @@
 # boxes as detections, then the real RRC detector's boxes), evaluates ORB-SLAM3 stereo on the same sequence
 # with dynavig-eval, and writes docs/RESULTS.md (tools/kitti_results.py).
 #   tools/kitti_replicas.sh [BUILD_DIR] [OUT_DIR] [SSSS ...]   (default: every sequence)
-# Environment: DYNAVIG_GNSS_SIGMA (default 0.5 m, the replay's default), DYNAVIG_RESULTS (default docs/RESULTS.md).
+# Environment: DYNAVIG_GNSS_SIGMA (default 0.5 m, the replay's default), DYNAVIG_RESULTS (default docs/RESULTS.md),
+# DYNAVIG_GNSS_SWEEP (default "0.1 0.2"; "" for none): further GNSS sigmas each sequence is replayed at with the
+# label boxes, for RESULTS.md's table of the errors against the GNSS noise.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bin=${1:-$root/build}/bin
@@ -20,6 +22,7 @@ for b in dynavig-sim dynavig-replay dynavig-eval dynavig-kitti-gt; do
   [[ -x $bin/$b ]] || { echo "kitti_replicas: $bin/$b missing: build first (tools/build.sh)" >&2; exit 2; }
 done
 sigma=${DYNAVIG_GNSS_SIGMA:-0.5}
+read -r -a sweep <<< "${DYNAVIG_GNSS_SWEEP-0.1 0.2}"
 seqs=("$@")
 if (( ${#seqs[@]} == 0 )); then
   for f in "$data"/label_02/*.txt; do
@@ -44,6 +47,11 @@ for s in "${seqs[@]}"; do
     "$bin/dynavig-replay" --data "$sim" --raw "$sim/raw/$s" --seq "$s" --detections "$src" \
       --gnss-sigma "$sigma" --out "$out/$det/$s" --quiet
   done
+  for g in "${sweep[@]}"; do
+    echo "kitti_replicas: $s: replay with labels detections at GNSS sigma $g m" >&2
+    "$bin/dynavig-replay" --data "$sim" --raw "$sim/raw/$s" --seq "$s" --detections labels \
+      --gnss-sigma "$g" --out "$out/gnss/$g/$s" --quiet
+  done
   peer=$data/peers/orbslam3-stereo/$s.txt
   if [[ -f $peer ]]; then
     mkdir -p "$out/orbslam3"
@@ -52,4 +60,4 @@ for s in "${seqs[@]}"; do
       --unit frame > "$out/orbslam3/$s.json"
   fi
 done
-python3 "$root/tools/kitti_results.py" "$out" "${DYNAVIG_RESULTS:-$root/docs/RESULTS.md}" "$sigma"
+python3 "$root/tools/kitti_results.py" "$out" "${DYNAVIG_RESULTS:-$root/docs/RESULTS.md}" "$sigma" "${sweep[@]}"

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Writes docs/RESULTS.md from the outputs of tools/kitti_replicas.sh (standard library only).
 
-    kitti_results.py OUT_DIR RESULTS.md GNSS_SIGMA
+    kitti_results.py OUT_DIR RESULTS.md GNSS_SIGMA [SWEEP_SIGMA ...]
 
-OUT_DIR holds labels/SSSS/metrics.json, rrc/SSSS/metrics.json (dynavig-replay) and orbslam3/SSSS.json
-(dynavig-eval on the ORB-SLAM3 stereo trajectory)."""
+OUT_DIR holds labels/SSSS/metrics.json, rrc/SSSS/metrics.json (dynavig-replay at GNSS_SIGMA),
+orbslam3/SSSS.json (dynavig-eval on the ORB-SLAM3 stereo trajectory) and, for each SWEEP_SIGMA,
+gnss/SWEEP_SIGMA/SSSS/metrics.json (dynavig-replay with the label boxes at that GNSS sigma)."""
 import datetime
 import json
 import os
@@ -40,8 +41,23 @@ def mean(values):
     return statistics.fmean(values) if values else None
 
 
+def camera_metrics(m):
+    """[ATE, RPE_t, RPE_R] of a replay's camera, None where it has none."""
+    c = m["camera"] if m else {}
+    return [metric(c.get(k)) for k in ("ate_rmse_m", "rpe_t_m_per_frame", "rpe_r_deg_per_frame")]
+
+
+def paper_object_metrics(m, track):
+    """[ATE, RPE_t, RPE_R, scale error %] of the object matched to label track `track`, None if not tracked."""
+    ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
+    if ob is None:
+        return None
+    return [ob.get("ate_rmse_m"), ob.get("rpe_t_m_per_m"), ob.get("rpe_r_deg_per_m"),
+            None if ob.get("scale_error") is None else 100 * ob["scale_error"]]
+
+
 def main():
-    out, results, sigma = sys.argv[1], sys.argv[2], sys.argv[3]
+    out, results, sigma, sweep = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
     seqs = sorted(s for s in os.listdir(os.path.join(out, "labels")) if os.path.isfile(os.path.join(out, "labels", s, "metrics.json")))
     runs = {det: {s: load(os.path.join(out, det, s, "metrics.json")) for s in seqs} for det in ("labels", "rrc")}
     peer = {s: load(os.path.join(out, "orbslam3", s + ".json")) for s in seqs}
@@ -78,8 +94,7 @@ def main():
         lab, rrc, p = runs["labels"][s], runs["rrc"][s], peer[s]
         row = [s, str(lab["frames"])]
         for key, m in (("l", lab), ("r", rrc)):
-            c = m["camera"] if m else {}
-            vals = [metric(c.get(k)) for k in ("ate_rmse_m", "rpe_t_m_per_frame", "rpe_r_deg_per_frame")]
+            vals = camera_metrics(m)
             for suffix, v in zip("atr", vals):
                 cols[key + suffix].append(v)
             row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
@@ -102,23 +117,22 @@ def main():
         row = [f"{seq[2:]}-{track}"]
         for key in ("labels", "rrc"):
             m = runs[key].get(seq)
-            ob = None
-            if m:
-                ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None)
-            vals = [ob.get("ate_rmse_m"), ob.get("rpe_t_m_per_m"), ob.get("rpe_r_deg_per_m"),
-                    None if ob.get("scale_error") is None else 100 * ob["scale_error"]] if ob else [None] * 4
+            found = paper_object_metrics(m, track)
+            vals = found or [None] * 4
             for suffix, v in zip("atrs", vals):
                 ocols[key[0] + suffix].append(v)
             row += [fmt(vals[0]), fmt(vals[1]), fmt(vals[2]), fmt(vals[3], 2)]
             if m is None:
                 row[-4:] = ["(not run)"] + ["-"] * 3
-            elif ob is None:
+            elif found is None:
                 row[-4:] = ["(not tracked)"] + ["-"] * 3
         L.append("| " + " | ".join(row) + " |")
     L.append("| **mean** | " + " | ".join(
         fmt(mean(ocols[k]), 2 if k[1] == "s" else 3) for k in ("la", "lt", "lr", "ls", "ra", "rt", "rr", "rs")) + " |")
     L.append(f"| paper (real images) | {PAPER_OBJECT['ate']:.3f} | {PAPER_OBJECT['rpe_t']:.3f} | {PAPER_OBJECT['rpe_r']:.3f} | {PAPER_OBJECT['scale']:.2f} | | | | |\n")
 
+    if sweep:
+        L += gnss_sweep_table(out, seqs, sigma, runs["labels"], sweep)
     L.append("## All tracked objects (labels detections)\n")
     L.append("Medians over every object with metrics; RPE needs a path of at least a few metres.\n")
     L.append("| sequence | objects | median ATE (m) | median RPE_t (m/m) | median RPE_R (deg/m) | median scale error (%) |")
@@ -148,6 +162,32 @@ def main():
     with open(results, "w") as f:
         f.write("\n".join(L))
     print(f"kitti_results: wrote {results} ({len(seqs)} sequences)", file=sys.stderr)
+
+
+def gnss_sweep_table(out, seqs, sigma, main_runs, sweep):
+    """The camera's and the paper's objects' means against the GNSS sigma (label boxes)."""
+    by_sigma = {float(sigma): main_runs}
+    for g in sweep:
+        by_sigma[float(g)] = {s: load(os.path.join(out, "gnss", g, s, "metrics.json")) for s in seqs}
+    # Means over the sequences estimated at every sigma, so that the rows average the same sequences.
+    common = [s for s in seqs if all(camera_metrics(r.get(s))[0] is not None for r in by_sigma.values())]
+    L = ["## Against the GNSS noise (labels detections)\n",
+         "The same replicas replayed with the label boxes at other GNSS sigmas (horizontal; vertical twice that), "
+         "GNSS seed 1. DESIGN.md records the paper's GNSS as simulated from the ground truth with Gaussian noise at "
+         f"1 Hz, not its sigma. Camera means over the {len(common)} sequences estimated at every sigma; what the rows "
+         "show: docs/replay.md, section \"KITTI replicas\".\n",
+         "| GNSS sigma (m) | camera ATE (m) | RPE_t (m/f) | RPE_R (deg/f) | paper objects ATE (m) | RPE_t (m/m) | RPE_R (deg/m) | scale error (%) | objects tracked |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for g in sorted(by_sigma):
+        runs = by_sigma[g]
+        cam = [mean([camera_metrics(runs[s])[i] for s in common]) for i in range(3)]
+        obs = [v for v in (paper_object_metrics(runs.get(seq), track) for seq, track in PAPER_OBJECTS) if v]
+        ob = [mean([v[i] for v in obs]) for i in range(4)]
+        L.append(f"| {g:g} | {fmt(cam[0])} | {fmt(cam[1], 4)} | {fmt(cam[2], 4)} | {fmt(ob[0])} | {fmt(ob[1])} | "
+                 f"{fmt(ob[2])} | {fmt(ob[3], 2)} | {len(obs)} of {len(PAPER_OBJECTS)} |")
+    L.append(f"| paper (real images) | {PAPER_CAMERA['ate']:.3f} | {PAPER_CAMERA['rpe_t']:.4f} | {PAPER_CAMERA['rpe_r']:.4f} | "
+             f"{PAPER_OBJECT['ate']:.3f} | {PAPER_OBJECT['rpe_t']:.3f} | {PAPER_OBJECT['rpe_r']:.3f} | {PAPER_OBJECT['scale']:.2f} | |\n")
+    return L
 
 
 if __name__ == "__main__":
