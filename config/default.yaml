@@ -51,6 +51,8 @@ estimator:
   function_tolerance: 1e-06
   # LM's initial trust region radius (large: starts near Gauss-Newton); > 0
   initial_trust_region_radius: 1e+12
+  # failed steps in a row (non-finite cost or linear solve) after which a window solve gives up; >= 1
+  max_consecutive_invalid_steps: 10
   # solver threads; in [1, 256]
   num_threads: 1
   # GNSS fixes the initial heading is fitted to; >= 3

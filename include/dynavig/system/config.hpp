@@ -143,6 +143,8 @@ void visit_config(V& v, EstimatorOptions& o) {
           "a window solve stops when |cost change| / cost falls below this");
   v.value("initial_trust_region_radius", o.initial_trust_region_radius, positive(),
           "LM's initial trust region radius (large: starts near Gauss-Newton)");
+  v.value("max_consecutive_invalid_steps", o.max_consecutive_invalid_steps, at_least(1),
+          "failed steps in a row (non-finite cost or linear solve) after which a window solve gives up");
   v.value("num_threads", o.num_threads, closed(1, 256), "solver threads");
   v.value("init_fixes", o.init_fixes, at_least(3), "GNSS fixes the initial heading is fitted to");
   v.value("init_min_displacement", o.init_min_displacement, positive(),

@@ -111,6 +111,13 @@ struct EstimatorOptions {
   // (docs/replay.md).
   double function_tolerance = 1e-6;
   double initial_trust_region_radius = 1e12;  // LM starts near Gauss-Newton (see optimize())
+  // Trial steps in a row with a non-finite cost (a point pushed behind a camera) or a failed linear solve after
+  // which a window solve gives up. 10, not the solver's 5: from the radius above, rejection k divides the radius
+  // by 2^k, and a point weakly fixed along its ray needed radius ~4e3 (the 8th trial) before its step stayed in
+  // front of the cameras. At 5 those solves failed and the window kept its prediction: 1 of 33 solves on the
+  // KITTI 0006 replica at GNSS 0.1-0.5 m, 1 of 113 on 0011 at 0.5 m, 1 of 116 on 0004 at 0.1 m; at 10 none of
+  // them failed (docs/replay.md).
+  int max_consecutive_invalid_steps = 10;
   int num_threads = 1;
 
   int init_fixes = 4;                  // GNSS fixes the initial heading is fitted to (>= 3)
@@ -859,6 +866,7 @@ class Estimator {
     // for by ~1e6. Starting near Gauss-Newton (the window starts close to its optimum) avoids that.
     sopt.initial_trust_region_radius = options_.initial_trust_region_radius;
     sopt.function_tolerance = options_.function_tolerance;
+    sopt.max_consecutive_invalid_steps = options_.max_consecutive_invalid_steps;
     const solver::SolverSummary summary = window_solver_.solve(problem, sopt);
     ++stats_.solves;
     if (!summary.converged() && summary.termination != solver::Termination::kMaxIterations) ++stats_.failed_solves;
