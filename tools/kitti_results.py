@@ -56,6 +56,39 @@ def paper_object_metrics(m, track):
             None if ob.get("scale_error") is None else 100 * ob["scale_error"]]
 
 
+def aligned_object_table(runs):
+    """The paper's objects' ATE without alignment and with each track aligned on its own (SE(3), Sim(3))."""
+    keys = ("ate_rmse_m", "ate_se3_aligned_rmse_m", "ate_sim3_aligned_rmse_m")
+    L = ["## The paper's objects' ATE with each track aligned\n",
+         "The paper does not say whether its object ATE aligns the tracks. Under the prior height model an object's "
+         "depth is proportional to its scale (d = s h / box height), so a scale error costs its fraction of the "
+         "range along the line of sight, metres at these objects' ranges. The same tracks as above, aligned each "
+         "on its own onto its ground truth as `evo_ape --align` (SE(3)) and `--align --correct_scale` (Sim(3)) do; "
+         "an alignment also absorbs part of the errors that vary along the track. \"-\": not tracked, or collinear "
+         "positions (the alignment is undetermined).\n",
+         "| object | labels ATE (m), none | SE(3) | Sim(3) | rrc ATE (m), none | SE(3) | Sim(3) |",
+         "|---|---|---|---|---|---|---|"]
+    cols = {(det, k): [] for det in ("labels", "rrc") for k in keys}
+    for seq, track in PAPER_OBJECTS:
+        row = [f"{seq[2:]}-{track}"]
+        for det in ("labels", "rrc"):
+            m = runs[det].get(seq)
+            ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
+            for k in keys:
+                v = metric(ob.get(k)) if ob else None
+                cols[(det, k)].append(v)
+                row.append(fmt(v))
+        L.append("| " + " | ".join(row) + " |")
+    # Per detection source, the means over the objects that have all three values, so that they compare.
+    means = []
+    for det in ("labels", "rrc"):
+        full = [i for i in range(len(PAPER_OBJECTS)) if all(cols[(det, k)][i] is not None for k in keys)]
+        means += [fmt(mean([cols[(det, k)][i] for i in full])) for k in keys]
+    L.append("| **mean** (objects with all three) | " + " | ".join(means) + " |")
+    L.append(f"| paper (real images, alignment not stated) | {PAPER_OBJECT['ate']:.3f} | | | | | |\n")
+    return L
+
+
 def main():
     out, results, sigma, sweep = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
     seqs = sorted(s for s in os.listdir(os.path.join(out, "labels")) if os.path.isfile(os.path.join(out, "labels", s, "metrics.json")))
@@ -81,7 +114,7 @@ def main():
     L.append(f"GNSS is simulated from the ground truth at 1 Hz, sigma {sigma} m horizontal, {2 * float(sigma):g} m vertical "
              "(the paper also simulates GNSS from the ground truth). Camera: ATE after SE(3) alignment, RPE per frame "
              "(delta 1 frame), as `dynavig-eval --align se3 --delta 1 --unit frame`. Objects: centre track in N, ATE "
-             "(no alignment), RPE per metre, scale error |s - s_true| / s_true at the end of the track. Detections: "
+             "(no alignment), RPE per metre, scale error: the mean of |s - s_true| / s_true over the track's estimates. Detections: "
              "`labels` uses label_02's boxes; `rrc` the real RRC detector's boxes (Car, Pedestrian), with its misses "
              "and false positives; object identities are the label tracks matched by box overlap (IoU >= 0.5).\n")
 
@@ -130,6 +163,7 @@ def main():
     L.append("| **mean** | " + " | ".join(
         fmt(mean(ocols[k]), 2 if k[1] == "s" else 3) for k in ("la", "lt", "lr", "ls", "ra", "rt", "rr", "rs")) + " |")
     L.append(f"| paper (real images) | {PAPER_OBJECT['ate']:.3f} | {PAPER_OBJECT['rpe_t']:.3f} | {PAPER_OBJECT['rpe_r']:.3f} | {PAPER_OBJECT['scale']:.2f} | | | | |\n")
+    L += aligned_object_table(runs)
 
     if sweep:
         L += gnss_sweep_table(out, seqs, sigma, runs["labels"], sweep)

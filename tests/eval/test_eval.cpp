@@ -290,6 +290,28 @@ TEST_CASE_TEMPLATE("eval: object metrics: ATE of a constant offset, RPE per metr
   CHECK(double(m.rpe_t_m_per_m) == 0.0);
   REQUIRE(object_metrics(std::vector<SE3<Scalar>>(ref.begin(), ref.begin() + 1), std::vector<SE3<Scalar>>(ref.begin(), ref.begin() + 1), &m) == Status::kOk);
   CHECK(m.rpe_status == Status::kNoPairs);
+  // The straight reference leaves the aligned ATE undefined (rotation about the line), the unaligned one not.
+  REQUIRE(object_metrics(ref, offset, &m) == Status::kOk);
+  CHECK(m.ate_se3_status == Status::kDegenerate);
+  CHECK(m.ate_sim3_status == Status::kDegenerate);
+
+  // Aligned ATE on a curved track: a rigid offset vanishes under SE(3), a scale about the track's start (an
+  // estimate 10% too far from a camera there) only under Sim(3); the unaligned ATE keeps both.
+  const std::vector<SE3<Scalar>> curved = curve<Scalar>(n);
+  const SE3<Scalar> T(SO3<Scalar>::rot_z(Scalar(2 * kDeg)), V3<Scalar>(Scalar(0.3), Scalar(-0.4), Scalar(0.1)));
+  REQUIRE(object_metrics(curved, transform(T, curved), &m) == Status::kOk);
+  REQUIRE(m.ate_se3_status == Status::kOk);
+  CHECK(double(m.ate.rmse) > 0.3);
+  CHECK(double(m.ate_se3.rmse) < roundoff<Scalar>());
+  CHECK(double(m.ate_sim3.rmse) < roundoff<Scalar>());
+  std::vector<SE3<Scalar>> scaled;
+  for (const auto& P : curved)
+    scaled.push_back(SE3<Scalar>(P.so3(), curved.front().translation() + Scalar(1.1) * (P.translation() - curved.front().translation())));
+  REQUIRE(object_metrics(curved, scaled, &m) == Status::kOk);
+  REQUIRE(m.ate_sim3_status == Status::kOk);
+  CHECK(double(m.ate_se3.rmse) > 0.01);
+  CHECK(double(m.ate_se3.rmse) < double(m.ate.rmse));
+  CHECK(double(m.ate_sim3.rmse) < roundoff<Scalar>());
 
   Scalar e;
   REQUIRE(scale_error_percent(std::vector<Scalar>{Scalar(1.1), Scalar(0.9), Scalar(1.2)}, Scalar(1), &e) == Status::kOk);

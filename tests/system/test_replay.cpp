@@ -120,7 +120,7 @@ TEST_CASE("replay of dynavig-sim urban: outputs, accuracy, ablations") {
       const std::string name = item.key();
       const auto& ob = item.value();
       CHECK_MESSAGE(std::ifstream(full.out + "/objects/" + name + ".tum").good(), name);
-      for (const char* key : {"ate_rmse_m", "rpe_t_m_per_m", "rpe_r_deg_per_m", "scale_error"}) CHECK_MESSAGE(ob.contains(key), name << "." << key);
+      for (const char* key : {"ate_rmse_m", "ate_se3_aligned_rmse_m", "ate_sim3_aligned_rmse_m", "rpe_t_m_per_m", "rpe_r_deg_per_m", "scale_error"}) CHECK_MESSAGE(ob.contains(key), name << "." << key);
     }
     CHECK(std::ifstream(full.out + "/report.png").good());
   }

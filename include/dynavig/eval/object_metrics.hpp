@@ -6,6 +6,11 @@
 //
 // ATE: rmse (and the other statistics) of |p_ref,k - p_est,k| with no alignment: object poses are global
 //   (DESIGN §6: "none when global"); an estimate's error in N is what a user of the track sees.
+// Aligned ATE, for comparison with tables that align each object track (evo's `--align` and
+//   `--align --correct_scale`): the same after the track's own SE(3) / Sim(3) Umeyama alignment on positions.
+//   It hides what an offset or a scale error costs a user, and on a short or straight track the alignment
+//   also fits the noise; collinear positions (evo's rank test) leave the rotation about their line free
+//   (kDegenerate, no value).
 // RPE per metre: over consecutive associated frames (k, k+1), E_k = (Q_k^-1 Q_k+1)^-1 (P_k^-1 P_k+1)
 //   (Sturm et al. eq. 1 with delta = 1 frame, poses T_NO = (Rz(yaw), p)), normalised by the reference
 //   distance travelled over the same pairs, as ratios of sums:
@@ -33,6 +38,8 @@ struct ObjectMetrics {
   Scalar path_m = Scalar(0);         // reference distance travelled over the pairs
   std::size_t pairs = 0;
   Status rpe_status = Status::kOk;   // kNoMotion or kNoPairs when the per-metre RPE is undefined
+  ErrorStats<Scalar> ate_se3, ate_sim3;  // after the track's own alignment (metres)
+  Status ate_se3_status = Status::kOk, ate_sim3_status = Status::kOk;  // kDegenerate for a collinear track
 };
 
 // ATE and RPE per metre of one object track. Returns the ATE's status (kOk when the poses are usable); the
@@ -45,6 +52,11 @@ Status object_metrics(const std::vector<SE3<Scalar>>& ref, const std::vector<SE3
   const Status s = ate(ref, est, AlignMode::kNone, &a);
   if (s != Status::kOk) return s;
   out->ate = a.stats;
+  AteResult<Scalar> aligned;
+  out->ate_se3_status = ate(ref, est, AlignMode::kSE3, &aligned);
+  out->ate_se3 = aligned.stats;
+  out->ate_sim3_status = ate(ref, est, AlignMode::kSim3, &aligned);
+  out->ate_sim3 = aligned.stats;
   double et = 0, er = 0, path = 0;
   for (std::size_t k = 0; k + 1 < ref.size(); ++k) {
     const SE3<Scalar> E = relative_error(ref[k], ref[k + 1], est[k], est[k + 1]);

@@ -784,6 +784,9 @@ inline nlohmann::ordered_json replay_metrics(const ReplayOptions& o, const Repla
     x["label_track"] = ob.label_id;
     if (ob.has_metrics) {
       x["ate_rmse_m"] = ob.metrics.ate.rmse;
+      // Each track aligned on its own (object_metrics.hpp), for tables that align; null when collinear.
+      x["ate_se3_aligned_rmse_m"] = ob.metrics.ate_se3_status == eval::Status::kOk ? nlohmann::ordered_json(ob.metrics.ate_se3.rmse) : nullptr;
+      x["ate_sim3_aligned_rmse_m"] = ob.metrics.ate_sim3_status == eval::Status::kOk ? nlohmann::ordered_json(ob.metrics.ate_sim3.rmse) : nullptr;
       x["rpe_t_m_per_m"] = ob.metrics.rpe_status == eval::Status::kOk ? nlohmann::ordered_json(ob.metrics.rpe_t_m_per_m) : nullptr;
       x["rpe_r_deg_per_m"] = ob.metrics.rpe_status == eval::Status::kOk ? nlohmann::ordered_json(ob.metrics.rpe_r_deg_per_m) : nullptr;
       x["path_m"] = ob.metrics.path_m;
