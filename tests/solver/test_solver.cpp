@@ -15,6 +15,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "dynavig/camera/reprojection_factor.hpp"
 #include "dynavig/solver/autodiff.hpp"
 #include "dynavig/solver/solver.hpp"
 #include "solver/ba_fixture.hpp"
@@ -624,6 +625,148 @@ TEST_CASE("solutions are bit-identical for any thread count on a window with blo
     CHECK(same(results[i].scales, results[0].scales));
     CHECK(same(results[i].object_points, results[0].object_points));
   }
+}
+
+namespace {
+
+// A residual type without the prepared blocks of its wrapped one (residual.hpp): every residual does all its
+// own work, the reference for the shared preparation.
+template <typename R>
+struct Unprepared {
+  using Scalar = typename R::Scalar;
+  static constexpr int kNumResiduals = R::kNumResiduals;
+  static constexpr auto kAmbientSizes = R::kAmbientSizes;
+  static constexpr auto kTangentSizes = R::kTangentSizes;
+  R residual;
+  bool evaluate(const Scalar* const* blocks, Scalar* r, Scalar* const* jacobians) const {
+    return residual.evaluate(blocks, r, jacobians);
+  }
+};
+static_assert(solver::kHasPreparedBlocks<camera::ReprojectionFactor<double>> && !solver::kHasPreparedBlocks<Unprepared<camera::ReprojectionFactor<double>>>);
+
+struct UnpreparedSink {
+  solver::Problem<double>& problem;
+  template <typename Manifold>
+  void block(double* values) {
+    problem.add_parameter_block<Manifold>(values);
+  }
+  void eliminate(double* values) { problem.set_eliminated(problem.block_id(values)); }
+  template <typename R, std::size_t K>
+  void residual(const R& r, const std::array<double*, K>& blocks) {
+    std::array<int, K> ids;
+    for (std::size_t k = 0; k < K; ++k) ids[k] = problem.block_id(blocks[k]);
+    if constexpr (solver::kHasPreparedBlocks<R>) problem.add_residual(Unprepared<R>{r}, ids);
+    else problem.add_residual(r, ids);
+  }
+};
+
+bool close_states(const std::vector<double>& a, const std::vector<double>& b, double tol) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (!(std::abs(a[i] - b[i]) <= tol * (1.0 + std::abs(b[i])))) return false;
+  return true;
+}
+
+template <typename Blocks>
+std::vector<double> flatten(const Blocks& blocks) {
+  std::vector<double> out;
+  for (const auto& b : blocks) out.insert(out.end(), b.data(), b.data() + b.size());
+  return out;
+}
+
+}  // namespace
+
+// The same arithmetic either way (the plain evaluate prepares for itself), so only round-off from the
+// compiler's scheduling may differ: 1e-9 relative, far below what a residual prepared for the wrong pose or
+// camera would move.
+TEST_CASE("prepared blocks: the window solves to the states of per-residual evaluation") {
+  const test::WindowProblem window{test::WindowSpec()};
+  test::WindowProblem::State shared = window.initial(), own = window.initial();
+  solver::Problem<double> with, without;
+  test::SolverSink sink{with};
+  UnpreparedSink reference{without};
+  window.emit(shared, sink);
+  window.emit(own, reference);
+  solver::SolverOptions options;
+  options.max_iterations = 5;
+  const solver::SolverSummary a = solver::Solver<double>().solve(with, options);
+  const solver::SolverSummary b = solver::Solver<double>().solve(without, options);
+  REQUIRE(a.iterations == b.iterations);
+  CHECK(a.final_cost == doctest::Approx(b.final_cost).epsilon(1e-12));
+  CHECK(a.final_cost < 0.5 * a.initial_cost);
+  CHECK(close_states(flatten(shared.poses), flatten(own.poses), 1e-9));
+  CHECK(close_states(flatten(shared.points), flatten(own.points), 1e-9));
+  CHECK(close_states(flatten(shared.object_poses), flatten(own.object_poses), 1e-9));
+  CHECK(close_states(flatten(shared.object_points), flatten(own.object_points), 1e-9));
+}
+
+// Two cameras on one body: observations from the same pose prepare different R_CN, so they must not share.
+TEST_CASE("prepared blocks: two cameras on one body pose keep their own preparation") {
+  const camera::Pinhole<double> K{500.0, 500.0, 320.0, 240.0};
+  // Camera axes (x right, y down, z forward) in a body frame with x forward, z up; the second camera 10 deg left.
+  const SO3<double> R_BC(Eigen::Matrix3d((Eigen::Matrix3d() << 0, 0, 1, -1, 0, 0, 0, -1, 0).finished()));
+  const std::array<SE3<double>, 2> T_BC = {SE3<double>(R_BC, Eigen::Vector3d(0.3, 0.2, 1.5)),
+                                           SE3<double>(SO3<double>::rot_z(10.0 * 3.14159265358979 / 180.0) * R_BC, Eigen::Vector3d(0.3, -0.4, 1.4))};
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Matrix<double, 7, 1>> poses;
+  for (int k = 0; k < 6; ++k) {
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(0.02 * k, Eigen::Vector3d::UnitZ()));
+    Eigen::Matrix<double, 7, 1> p;
+    p << 2.0 * k, 0.1 * k, 0.0, q.x(), q.y(), q.z(), q.w();
+    poses.push_back(p);
+  }
+  std::vector<Eigen::Vector3d> points;
+  for (int i = 0; i < 60; ++i) points.emplace_back(20.0 + 8.0 * u(rng), 6.0 * u(rng), 1.5 + 2.0 * u(rng));
+  struct Obs {
+    int pose, point, camera;
+    Eigen::Vector2d pixel;
+  };
+  std::vector<Obs> observations;
+  for (int k = 0; k < 6; ++k) {
+    const SE3<double> T_NB(SO3<double>(Eigen::Quaterniond(poses[k](6), poses[k](3), poses[k](4), poses[k](5))), poses[k].head<3>());
+    for (int i = 0; i < 60; ++i)
+      for (int c = 0; c < 2; ++c) {
+        const Eigen::Vector3d P_C = (T_NB * T_BC[c]).inverse() * points[i];
+        if (P_C.z() > 1.0) observations.push_back({k, i, c, K.project(P_C) + Eigen::Vector2d(0.3 * u(rng), 0.3 * u(rng))});
+      }
+  }
+  REQUIRE(observations.size() > 600);
+  auto solve = [&](bool prepared, std::vector<Eigen::Matrix<double, 7, 1>>& x, std::vector<Eigen::Vector3d>& X) {
+    solver::Problem<double> problem;
+    std::vector<int> pose_ids, point_ids;
+    for (auto& p : x) pose_ids.push_back(problem.add_parameter_block<solver::PoseManifold>(p.data()));
+    for (auto& P : X) {
+      point_ids.push_back(problem.add_parameter_block<solver::Euclidean<3>>(P.data()));
+      problem.set_eliminated(point_ids.back());
+    }
+    problem.set_constant(pose_ids[0]);
+    problem.set_constant(pose_ids[1]);
+    for (const Obs& o : observations) {
+      const camera::ReprojectionFactor<double> f(K, T_BC[std::size_t(o.camera)], o.pixel, 0.3);
+      const std::array<int, 2> ids = {pose_ids[std::size_t(o.pose)], point_ids[std::size_t(o.point)]};
+      if (prepared) problem.add_residual(f, ids);
+      else problem.add_residual(Unprepared<camera::ReprojectionFactor<double>>{f}, ids);
+    }
+    solver::SolverOptions options;
+    options.max_iterations = 6;
+    return solver::Solver<double>().solve(problem, options);
+  };
+  std::vector<Eigen::Matrix<double, 7, 1>> x0 = poses;
+  std::vector<Eigen::Vector3d> X0 = points;
+  for (std::size_t k = 2; k < x0.size(); ++k) x0[k].head<3>() += Eigen::Vector3d(0.2 * u(rng), 0.2 * u(rng), 0.1 * u(rng));
+  for (auto& P : X0) P += Eigen::Vector3d(0.5 * u(rng), 0.5 * u(rng), 0.5 * u(rng));
+  auto x1 = x0, x2 = x0;
+  auto X1 = X0, X2 = X0;
+  const solver::SolverSummary a = solve(true, x1, X1);
+  const solver::SolverSummary b = solve(false, x2, X2);
+  CHECK(a.final_cost == doctest::Approx(b.final_cost).epsilon(1e-12));
+  CHECK(a.final_cost < 1e-3 * a.initial_cost);
+  CHECK(close_states(flatten(x1), flatten(x2), 1e-9));
+  CHECK(close_states(flatten(X1), flatten(X2), 1e-9));
+  // And near the truth: a loose check that the solve converged (0.3 px noise on ~1300 observations of points
+  // 12-28 m away leaves millimetres).
+  for (std::size_t k = 2; k < x1.size(); ++k) CHECK((x1[k].head<3>() - poses[k].head<3>()).norm() < 0.1);
 }
 
 TEST_CASE("robust losses reject 20% gross outliers; least squares does not") {

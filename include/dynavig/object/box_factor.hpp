@@ -70,7 +70,7 @@ class BoxFactor {
       const Vector3& D = corners_[x.index[e]];
       Scalar r[2];
       Eigen::Matrix<Scalar, 2, 3> J_PN;
-      if (!observation_.evaluate(blocks[0], corner_N(x, e), r, nullptr, &J_PN)) return false;
+      if (!observation_.evaluate_prepared(x.pose, corner_N(x, e), r, nullptr, &J_PN)) return false;
       G_e[e].col(0) = J_PN * (x.R * Vector3(x.s * D.x() * sigma_length, Scalar(0), Scalar(0)));
       G_e[e].col(1) = J_PN * (x.R * Vector3(Scalar(0), x.s * D.y() * sigma_width, Scalar(0)));
     }
@@ -114,7 +114,7 @@ class BoxFactor {
       Scalar r[2];
       Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor> Jp;
       Eigen::Matrix<Scalar, 2, 3> J_PN;
-      if (!observation_.evaluate(blocks[0], corner_N(x, e), r, Jp.data(), &J_PN)) return false;
+      if (!observation_.evaluate_prepared(x.pose, corner_N(x, e), r, Jp.data(), &J_PN)) return false;
       const int row = e / 2;
       const Eigen::Matrix<Scalar, 1, 3> J_c = J_PN.row(row);
       J_pose[e] = Jp.row(row);
@@ -147,6 +147,7 @@ class BoxFactor {
   // max) with their whitened coordinates: observation_ observes (0, 0), so its whitened residual is (x, y) /
   // sigma of the corner.
   struct Extremes {
+    Scalar pose[camera::BodyPointObservation<Scalar>::kPreparedSize];  // the body pose, prepared once for the 12 corners
     Matrix3 R;
     Vector3 p_NO;
     Scalar s;
@@ -169,13 +170,14 @@ class BoxFactor {
   }
 
   bool extremes(const Scalar* const* blocks, Extremes* x) const {
+    observation_.prepare(blocks[0], x->pose);
     x->R = rotation(blocks[1][3]);
     x->p_NO = Eigen::Map<const Vector3>(blocks[1]);
     x->s = blocks[2][0];
     for (int e = 0; e < 4; ++e) x->index[e] = -1, x->value[e] = Scalar(0);
     for (int i = 0; i < 8; ++i) {
       Scalar r[2];
-      if (!observation_.evaluate(blocks[0], Vector3(x->R * (x->s * corners_[i]) + x->p_NO), r, nullptr, nullptr)) return false;
+      if (!observation_.evaluate_prepared(x->pose, Vector3(x->R * (x->s * corners_[i]) + x->p_NO), r, nullptr, nullptr)) return false;
       for (int e = 0; e < 4; ++e) {
         const Scalar v = r[e / 2];
         const bool better = (e % 2 == 0) ? v < x->value[e] : v > x->value[e];

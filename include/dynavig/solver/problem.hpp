@@ -13,6 +13,7 @@
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+#include <map>
 #include <memory>
 #include <unordered_map>
 #include <utility>
@@ -20,6 +21,7 @@
 
 #include "dynavig/solver/loss.hpp"
 #include "dynavig/solver/manifold.hpp"
+#include "dynavig/solver/residual.hpp"
 
 namespace dynavig::solver {
 
@@ -57,6 +59,12 @@ class ResidualGroupBase {
   // solver kept across problems reuses it.
   virtual std::size_t storage_size() const = 0;
 
+  // The residuals' shared work at `values` (residual.hpp, prepared blocks) into `storage`: called once before
+  // evaluate() at the same values, which reads it. None by default.
+  virtual void prepare(const Scalar* const* values, Scalar* storage) const {
+    (void)values;
+    (void)storage;
+  }
   // Evaluates residuals [begin, end) at the block values `values` (indexed by block id) into `storage`
   // (storage_size() scalars; one buffer: once the solver has accumulated them, a rejected trial's residuals
   // are never read), with tangent Jacobians when `jacobians`, applying the robust correction. Returns the
@@ -95,6 +103,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   static constexpr int K = int(R::kTangentSizes.size());
 
   void add(const R& residual, const std::array<int, K>& blocks, const Loss<Scalar>& loss) {
+    if constexpr (kHasPreparedBlocks<R>) prepared_slot_.push_back(prepared_slot(residual, blocks));
     residuals_.push_back(residual);
     blocks_.push_back(blocks);
     losses_.push_back(loss);
@@ -110,7 +119,22 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   const int* block_ids(int l) const override { return blocks_[l].data(); }
   int* w_slots(int l) override { return slots_[l].data(); }
 
-  std::size_t storage_size() const override { return std::size_t(size()) * kStride; }
+  std::size_t storage_size() const override { return std::size_t(size()) * kStride + prepared_size(); }
+
+  void prepare(const Scalar* const* values, Scalar* storage) const override {
+    if constexpr (kHasPreparedBlocks<R>) {
+      Scalar* prepared = storage + std::size_t(size()) * kStride;
+      for (std::size_t slot = 0; slot < slot_owner_.size(); ++slot) {
+        const int l = slot_owner_[slot];
+        const Scalar* block_values[K];
+        for (int k = 0; k < K; ++k) block_values[k] = values[blocks_[std::size_t(l)][std::size_t(k)]];
+        residuals_[std::size_t(l)].prepare(block_values, prepared + slot * std::size_t(R::kPreparedSize));
+      }
+    } else {
+      (void)values;
+      (void)storage;
+    }
+  }
 
   Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout& layout,
                   bool want_jacobians, Scalar* storage) const override {
@@ -125,7 +149,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
         const bool free = layout.pose_offset[b] >= 0 || layout.point_index[b] >= 0;
         jacobians[k] = (want_jacobians && free) ? out + M + kJacobianOffset[k] : nullptr;
       }
-      if (!residuals_[l].evaluate(block_values, out, want_jacobians ? jacobians : nullptr)) {
+      if (!evaluate_one(l, block_values, storage, out, want_jacobians ? jacobians : nullptr)) {
         return std::numeric_limits<Scalar>::quiet_NaN();
       }
       Eigen::Map<Eigen::Matrix<Scalar, M, 1>> r(out);
@@ -182,6 +206,36 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   }
 
  private:
+  bool evaluate_one(int l, const Scalar* const* block_values, const Scalar* storage, Scalar* out, Scalar* const* jacobians) const {
+    if constexpr (kHasPreparedBlocks<R>) {
+      const Scalar* prepared = storage + std::size_t(size()) * kStride + std::size_t(prepared_slot_[std::size_t(l)]) * R::kPreparedSize;
+      return residuals_[std::size_t(l)].evaluate(block_values, prepared, out, jacobians);
+    } else {
+      (void)storage;
+      return residuals_[std::size_t(l)].evaluate(block_values, out, jacobians);
+    }
+  }
+
+  std::size_t prepared_size() const {
+    if constexpr (kHasPreparedBlocks<R>) return slot_owner_.size() * std::size_t(R::kPreparedSize);
+    return 0;
+  }
+
+  // The slot of the residual's prepared work: one per distinct set of prepared blocks and sharing class.
+  int prepared_slot(const R& residual, const std::array<int, K>& blocks) {
+    std::array<int, K> key;  // the prepared blocks' ids, then -1 (no allocation per residual)
+    key.fill(-1);
+    for (std::size_t i = 0; i < R::kPreparedBlocks.size(); ++i) key[i] = blocks[std::size_t(R::kPreparedBlocks[i])];
+    std::vector<int>& candidates = slots_by_blocks_[key];
+    for (int slot : candidates) {
+      if (residuals_[std::size_t(slot_owner_[std::size_t(slot)])].shares_prepared(residual)) return slot;
+    }
+    const int slot = int(slot_owner_.size());
+    slot_owner_.push_back(size());
+    candidates.push_back(slot);
+    return slot;
+  }
+
   static constexpr std::array<int, K> jacobian_offsets() {
     std::array<int, K> offsets{};
     int total = 0;
@@ -324,6 +378,9 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   std::vector<std::array<int, K>> blocks_;
   std::vector<std::array<int, K>> slots_;
   std::vector<Loss<Scalar>> losses_;
+  // Prepared blocks (residual.hpp): per residual its slot; per slot the residual whose prepare fills it.
+  std::vector<int> prepared_slot_, slot_owner_;
+  std::map<std::array<int, K>, std::vector<int>> slots_by_blocks_;
 };
 
 template <typename Scalar>

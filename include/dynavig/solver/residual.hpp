@@ -18,6 +18,20 @@
 // residual cannot be computed (e.g. a point behind the camera); the solver then treats the step as failed.
 //
 // SizedResidualOf<Scalar, M, BlockSize<A0, T0>, ...> is an optional base that spells these members.
+//
+// Prepared blocks (optional): work that depends on a few of the blocks only and is the same for every
+// residual on them (a body pose's rotation for all the points seen from it) is done once per evaluation if R
+// also provides
+//
+//   static constexpr int kPreparedSize = P;                     // scalars of shared work
+//   static constexpr std::array<int, Q> kPreparedBlocks;        // the blocks it depends on (indices into blocks)
+//   void prepare(const Scalar* const* blocks, Scalar* prepared) const;   // reads only kPreparedBlocks
+//   bool shares_prepared(const R& other) const;  // other's prepare gives the same on the same blocks
+//   bool evaluate(const Scalar* const* blocks, const Scalar* prepared, Scalar* residual,
+//                 Scalar* const* jacobians) const;               // as evaluate, with prepare(blocks)'s result
+//
+// The problem's group prepares each distinct set of those blocks (and sharing class) once before each
+// evaluation and hands the result to every residual on it. The plain evaluate stays (tests, other callers).
 
 #include <Eigen/Core>
 
@@ -32,6 +46,13 @@ struct BlockSize {
   static constexpr int ambient = A;
   static constexpr int tangent = T;
 };
+
+template <typename R, typename = void>
+struct HasPreparedBlocks : std::false_type {};
+template <typename R>
+struct HasPreparedBlocks<R, std::void_t<decltype(R::kPreparedSize), decltype(R::kPreparedBlocks)>> : std::true_type {};
+template <typename R>
+inline constexpr bool kHasPreparedBlocks = HasPreparedBlocks<R>::value;
 
 template <typename Scalar_, int M, typename... Blocks>
 struct SizedResidualOf {

@@ -666,6 +666,7 @@ class Solver {
     for (int g = 0; g < problem_->num_groups(); ++g) {
       const auto& group = problem_->group(g);
       Scalar* storage = group_storage(g);
+      group.prepare(values.data(), storage);
       total += parallel_sum<Scalar>(
           pool_.get(), options_.num_threads, group.size(), kChunk,
           [&](int begin, int end) { return group.evaluate(begin, end, values.data(), layout_, jacobians, storage); },
