@@ -644,19 +644,12 @@ struct Unprepared {
 };
 static_assert(solver::kHasPreparedBlocks<camera::ReprojectionFactor<double>> && !solver::kHasPreparedBlocks<Unprepared<camera::ReprojectionFactor<double>>>);
 
-struct UnpreparedSink {
-  solver::Problem<double>& problem;
-  template <typename Manifold>
-  void block(double* values) {
-    problem.add_parameter_block<Manifold>(values);
-  }
-  void eliminate(double* values) { problem.set_eliminated(problem.block_id(values)); }
+// The window fixture's sink, each prepared residual type wrapped in Unprepared.
+struct UnpreparedSink : test::SolverSink {
   template <typename R, std::size_t K>
   void residual(const R& r, const std::array<double*, K>& blocks) {
-    std::array<int, K> ids;
-    for (std::size_t k = 0; k < K; ++k) ids[k] = problem.block_id(blocks[k]);
-    if constexpr (solver::kHasPreparedBlocks<R>) problem.add_residual(Unprepared<R>{r}, ids);
-    else problem.add_residual(r, ids);
+    if constexpr (solver::kHasPreparedBlocks<R>) SolverSink::residual(Unprepared<R>{r}, blocks);
+    else SolverSink::residual(r, blocks);
   }
 };
 
@@ -684,7 +677,7 @@ TEST_CASE("prepared blocks: the window solves to the states of per-residual eval
   test::WindowProblem::State shared = window.initial(), own = window.initial();
   solver::Problem<double> with, without;
   test::SolverSink sink{with};
-  UnpreparedSink reference{without};
+  UnpreparedSink reference{{without}};
   window.emit(shared, sink);
   window.emit(own, reference);
   solver::SolverOptions options;
