@@ -47,9 +47,14 @@ def camera_metrics(m):
     return [metric(c.get(k)) for k in ("ate_rmse_m", "rpe_t_m_per_frame", "rpe_r_deg_per_frame")]
 
 
+def tracked_object(m, track):
+    """A replay's metrics of the object matched to label track `track`, None if not tracked (or no replay)."""
+    return next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
+
+
 def paper_object_metrics(m, track):
     """[ATE, RPE_t, RPE_R, scale error %] of the object matched to label track `track`, None if not tracked."""
-    ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
+    ob = tracked_object(m, track)
     if ob is None:
         return None
     return [ob.get("ate_rmse_m"), ob.get("rpe_t_m_per_m"), ob.get("rpe_r_deg_per_m"),
@@ -72,8 +77,7 @@ def aligned_object_table(runs):
     for seq, track in PAPER_OBJECTS:
         row = [f"{seq[2:]}-{track}"]
         for det in ("labels", "rrc"):
-            m = runs[det].get(seq)
-            ob = next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
+            ob = tracked_object(runs[det].get(seq), track)
             for k in keys:
                 v = metric(ob.get(k)) if ob else None
                 cols[(det, k)].append(v)
