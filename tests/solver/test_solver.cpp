@@ -375,6 +375,32 @@ TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S'
   }
 }
 
+TEST_CASE("the supernodal factorisation's AVX2 kernels give bit-identical solutions to the portable ones") {
+  // Panels of 1 to ~60 rows: the kernel's chunks of 16 and 4 rows and its single-row tail all run, in the
+  // panel's columns and in the update's. Each level's solution equals the portable one's bit for bit.
+  for (const unsigned seed : {11u, 12u, 13u}) {
+    CAPTURE(seed);
+    const BlockPatternMatrix m = random_block_pattern_matrix(20, {1, 4, 5, 6, 9}, seed);
+    const int n = int(m.S.rows());
+    const VectorX b = VectorX::LinSpaced(n, -1.0, 2.0);
+    std::vector<VectorX> solutions;
+    for (const int level : {solver::detail::kSimdAvx512, solver::detail::kSimdAvx2, solver::detail::kSimdPortable}) {
+      solver::detail::simd_level_limit() = level;
+      solver::SupernodalSolver<double> supernodal(n, m.offsets, m.sizes, m.lower);
+      MatrixX S_lower = m.S;
+      VectorX x;
+      REQUIRE(supernodal.solve(S_lower, b, x));
+      solutions.push_back(x);
+    }
+    solver::detail::simd_level_limit() = solver::detail::kSimdAvx512;
+    CHECK((solutions.back() - m.S.ldlt().solve(b)).norm() <= 1e-10 * solutions.back().norm());
+    for (std::size_t i = 0; i + 1 < solutions.size(); ++i) {
+      CAPTURE(i);
+      CHECK(std::memcmp(solutions[i].data(), solutions.back().data(), sizeof(double) * std::size_t(n)) == 0);
+    }
+  }
+}
+
 TEST_CASE("the supernodal back end on one block, and on none") {
   BlockPatternMatrix m = random_block_pattern_matrix(1, {6}, 7);
   const VectorX b = VectorX::LinSpaced(6, 1.0, 6.0);

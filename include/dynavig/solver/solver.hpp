@@ -17,7 +17,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -28,33 +27,10 @@
 #include "dynavig/solver/linear_solvers.hpp"
 #include "dynavig/solver/parallel.hpp"
 #include "dynavig/solver/problem.hpp"
+#include "dynavig/solver/simd.hpp"
 #include "dynavig/solver/supernodal.hpp"
 
-// Run-time AVX2 dispatch of the Schur pass (GCC / Clang on x86 only; other architectures compile the
-// portable path only). A build for AVX2 (-march=native) takes it too: Eigen's column kernel, the portable
-// path, is slower there (Window10's Schur pass 4.3 ms against 2.3 ms, bench/RESULTS.md).
-#if !defined(DYNAVIG_SOLVER_AVX2_DISPATCH)
-#if (defined(__GNUC__) || defined(__clang__)) && (defined(__x86_64__) || defined(__i386__))
-#define DYNAVIG_SOLVER_AVX2_DISPATCH 1
-#else
-#define DYNAVIG_SOLVER_AVX2_DISPATCH 0
-#endif
-#endif
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-#include <immintrin.h>
-#endif
-
 namespace dynavig::solver {
-
-namespace detail {
-// The widest run-time dispatched Schur kernels the solver may take where the CPU has them: kSimdAvx512,
-// kSimdAvx2 or kSimdPortable. All give bit-identical results; tests lower it to compare them on one CPU.
-enum SimdLevel : int { kSimdPortable = 0, kSimdAvx2 = 1, kSimdAvx512 = 2 };
-inline std::atomic<int>& simd_level_limit() {
-  static std::atomic<int> limit{kSimdAvx512};
-  return limit;
-}
-}  // namespace detail
 
 enum class Algorithm { kLevenbergMarquardt, kGaussNewton };
 
@@ -880,19 +856,11 @@ class Solver {
       default: schur_points_sized<Eigen::Dynamic>(lo, hi); return;
     }
   }
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-  static int simd_level() {
-    static const int has = __builtin_cpu_supports("avx512f") ? detail::kSimdAvx512
-                           : __builtin_cpu_supports("avx2")  ? detail::kSimdAvx2
-                                                             : detail::kSimdPortable;
-    return std::min(has, detail::simd_level_limit().load(std::memory_order_relaxed));
-  }
-#endif
   template <int T>
   void schur_points_sized(int lo, int hi) {
     int simd = 0;
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-    if constexpr (std::is_same_v<Scalar, double>) simd = simd_level();
+    if constexpr (std::is_same_v<Scalar, double>) simd = detail::simd_level();
     if (max_coupled_tangent_ > 9) simd = std::min(simd, int(detail::kSimdAvx2));
 #endif
     for (int p = 0; p < num_points_; ++p) {

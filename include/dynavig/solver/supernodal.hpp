@@ -8,9 +8,13 @@
 // block structure of L (each column's rows: its own couplings and its elimination-tree children's rows),
 // supernodes (maximal runs of columns each nested in the next: L_j = {j+1} u L_{j+1}), and the plans that
 // copy S into the supernodes' dense panels and scatter each supernode's update into its ancestors'.
-// Factorisation, right-looking: per supernode, L_D = chol(D), L_B = B L_D^-T, then U = L_B L_B^T is
-// subtracted from the panels of the supernodes owning its columns. The order of every operation depends on
-// the pattern only, never on the values or the thread count.
+// Factorisation, right-looking over the supernodes: per supernode, L_D = chol(D) and L_B = B L_D^-T in one
+// pass down its panel's columns, then U = L_B L_B^T is subtracted from the panels of the supernodes owning
+// its columns. Both steps are one kernel, y -= sum_k a_k c_k over columns a_k (portable, and AVX2 where the
+// CPU has it: simd.hpp, the same operations per entry in the same order, so bit-identical); Eigen's LLT, TRSM
+// and GEMM spent more on calls and packing than on arithmetic at a window's panel sizes (4-101 columns,
+// bench/RESULTS.md). The order of every operation depends on the pattern only, never on the values, the
+// thread count or the CPU.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -18,13 +22,141 @@
 #include <Eigen/SparseCore>
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 #include <vector>
 
 #include "dynavig/solver/linear_solvers.hpp"
+#include "dynavig/solver/simd.hpp"
 
 namespace dynavig::solver {
+
+namespace supernodal_detail {
+
+// y[i] -= a_k[i] c_k for i < len, k = 0 .. nk - 1 in that order, with a_k = a + k ld and c_k = c[k ld]: in the
+// factorisation a = c, the columns from the panel row of y's first entry down. Every variant subtracts each
+// entry's products one by one in k's order.
+template <typename Scalar>
+inline void subtract_products_portable(Scalar* y, int len, const Scalar* a, const Scalar* c, int lda, int nk) {
+  for (int k = 0; k < nk; ++k) {
+    const Scalar* ak = a + std::size_t(k) * std::size_t(lda);
+    const Scalar ck = c[std::size_t(k) * std::size_t(lda)];
+    for (int i = 0; i < len; ++i) y[i] -= ak[i] * ck;
+  }
+}
+
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+// Rows in chunks of 16 (four 4-wide vectors held over all k), then of 4, then one at a time. Not inlined: in
+// the AVX-512 kernel, which calls it for its last rows, the compiler would contract its multiplies and
+// subtracts into FMA.
+__attribute__((target("avx2"), noinline)) inline void subtract_products_avx2(double* y, int len, const double* a,
+                                                                             const double* c, int lda, int nk) {
+  using Packet4 = double __attribute__((vector_size(32)));
+  const std::size_t ld = std::size_t(lda);
+  int i = 0;
+  for (; i + 16 <= len; i += 16) {
+    Packet4 y0, y1, y2, y3;
+    std::memcpy(&y0, y + i, sizeof(Packet4));
+    std::memcpy(&y1, y + i + 4, sizeof(Packet4));
+    std::memcpy(&y2, y + i + 8, sizeof(Packet4));
+    std::memcpy(&y3, y + i + 12, sizeof(Packet4));
+    for (int k = 0; k < nk; ++k) {
+      const double* ak = a + std::size_t(k) * ld + std::size_t(i);
+      const double ck = c[std::size_t(k) * ld];
+      Packet4 a0, a1, a2, a3;
+      std::memcpy(&a0, ak, sizeof(Packet4));
+      std::memcpy(&a1, ak + 4, sizeof(Packet4));
+      std::memcpy(&a2, ak + 8, sizeof(Packet4));
+      std::memcpy(&a3, ak + 12, sizeof(Packet4));
+      y0 -= a0 * ck;
+      y1 -= a1 * ck;
+      y2 -= a2 * ck;
+      y3 -= a3 * ck;
+    }
+    std::memcpy(y + i, &y0, sizeof(Packet4));
+    std::memcpy(y + i + 4, &y1, sizeof(Packet4));
+    std::memcpy(y + i + 8, &y2, sizeof(Packet4));
+    std::memcpy(y + i + 12, &y3, sizeof(Packet4));
+  }
+  for (; i + 4 <= len; i += 4) {
+    Packet4 y0;
+    std::memcpy(&y0, y + i, sizeof(Packet4));
+    for (int k = 0; k < nk; ++k) {
+      Packet4 a0;
+      std::memcpy(&a0, a + std::size_t(k) * ld + std::size_t(i), sizeof(Packet4));
+      y0 -= a0 * c[std::size_t(k) * ld];
+    }
+    std::memcpy(y + i, &y0, sizeof(Packet4));
+  }
+  for (; i < len; ++i) {
+    double yi = y[i];
+    for (int k = 0; k < nk; ++k) yi -= a[std::size_t(k) * ld + std::size_t(i)] * c[std::size_t(k) * ld];
+    y[i] = yi;
+  }
+}
+
+// GCC 12's AVX-512 header fills unused lanes from a self-initialised value, which its warnings flag in every
+// intrinsic inlined here (GCC bug 105593).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+// Rows in chunks of 32 (four 8-wide vectors), then of 8, the rest by the AVX2 kernel. The multiplies and
+// subtracts carry an explicit round-to-nearest (the default mode) so that the compiler cannot contract them
+// into AVX-512F's FMA, whose fused result differs from the other kernels' in the last bit.
+__attribute__((target("avx512f"))) inline void subtract_products_avx512(double* y, int len, const double* a, const double* c,
+                                                                       int lda, int nk) {
+  constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+  const std::size_t ld = std::size_t(lda);
+  int i = 0;
+  for (; i + 32 <= len; i += 32) {
+    __m512d y0 = _mm512_loadu_pd(y + i), y1 = _mm512_loadu_pd(y + i + 8);
+    __m512d y2 = _mm512_loadu_pd(y + i + 16), y3 = _mm512_loadu_pd(y + i + 24);
+    for (int k = 0; k < nk; ++k) {
+      const double* ak = a + std::size_t(k) * ld;
+      const __m512d ck = _mm512_set1_pd(c[std::size_t(k) * ld]);
+      y0 = _mm512_sub_round_pd(y0, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i), ck, kRound), kRound);
+      y1 = _mm512_sub_round_pd(y1, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i + 8), ck, kRound), kRound);
+      y2 = _mm512_sub_round_pd(y2, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i + 16), ck, kRound), kRound);
+      y3 = _mm512_sub_round_pd(y3, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i + 24), ck, kRound), kRound);
+    }
+    _mm512_storeu_pd(y + i, y0);
+    _mm512_storeu_pd(y + i + 8, y1);
+    _mm512_storeu_pd(y + i + 16, y2);
+    _mm512_storeu_pd(y + i + 24, y3);
+  }
+  for (; i + 8 <= len; i += 8) {
+    __m512d y0 = _mm512_loadu_pd(y + i);
+    for (int k = 0; k < nk; ++k) {
+      const double* ak = a + std::size_t(k) * ld;
+      y0 = _mm512_sub_round_pd(y0, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i), _mm512_set1_pd(c[std::size_t(k) * ld]), kRound), kRound);
+    }
+    _mm512_storeu_pd(y + i, y0);
+  }
+  if (i < len) subtract_products_avx2(y + i, len - i, a + i, c, lda, nk);
+}
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+#endif
+
+template <typename Scalar>
+inline void subtract_products(int simd, Scalar* y, int len, const Scalar* a, int lda, int nk) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  if constexpr (std::is_same_v<Scalar, double>) {
+    if (simd >= detail::kSimdAvx512) return subtract_products_avx512(y, len, a, a, lda, nk);
+    if (simd >= detail::kSimdAvx2) return subtract_products_avx2(y, len, a, a, lda, nk);
+  }
+#endif
+  (void)simd;
+  subtract_products_portable(y, len, a, a, lda, nk);
+}
+
+}  // namespace supernodal_detail
 
 template <typename Scalar>
 class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
@@ -89,7 +221,6 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
 
  private:
   using PanelMap = Eigen::Map<MatrixX, 0, Eigen::OuterStride<>>;
-  static constexpr int kBlockedFrom = 256;
 
   struct Supernode {
     int first = 0, end = 0;     // its columns: the blocks at elimination positions [first, end)
@@ -248,7 +379,7 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
           op.rows = block_rows(s, i);
           op.cols = block_rows(s, j);
           op.transposed = false;
-          op.lower_only = false;
+          op.lower_only = i == j;  // U's diagonal blocks: their lower part only (U is computed there only)
           updates_.push_back(op);
         }
       }
@@ -294,33 +425,43 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
         }
       }
     }
+    const int simd = detail::simd_level();
     double min_pivot = std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < supernodes_.size(); ++k) {
       const Supernode& s = supernodes_[k];
-      PanelMap D = diagonal(s);
-      // Unblocked up to kBlockedFrom columns: Eigen's blocked LLT (and rankUpdate) zero a scratch block per
-      // panel step, which costs more than it saves at a window's sizes.
-      const bool failed = s.cols < kBlockedFrom ? Eigen::internal::llt_inplace<Scalar, Eigen::Lower>::unblocked(D) >= 0
-                                                : Eigen::internal::llt_inplace<Scalar, Eigen::Lower>::blocked(D) >= 0;
-      if (failed) return false;
-      for (int i = 0; i < s.cols; ++i) {
-        // llt_inplace rejects a pivot <= 0 only: a NaN one passes it (and std::min would drop it).
-        if (!(D(i, i) > Scalar(0))) return false;
-        min_pivot = std::min(min_pivot, double(D(i, i)) * double(D(i, i)));
+      Scalar* panel = panels_.data() + s.panel;
+      const std::size_t ld = std::size_t(s.rows);
+      // Column j of the panel (rows j..) less its products with the columns before it, over the pivot's root:
+      // column j of L_D and of L_B together (left-looking inside the supernode).
+      for (int j = 0; j < s.cols; ++j) {
+        Scalar* column = panel + std::size_t(j) + std::size_t(j) * ld;
+        supernodal_detail::subtract_products(simd, column, s.rows - j, panel + j, s.rows, j);
+        const Scalar pivot = column[0];
+        // A NaN pivot fails the test too.
+        if (!(pivot > Scalar(0))) return false;
+        min_pivot = std::min(min_pivot, double(pivot));
+        column[0] = std::sqrt(pivot);
+        const Scalar inverse = Scalar(1) / column[0];
+        for (int i = 1; i < s.rows - j; ++i) column[i] *= inverse;
       }
       if (s.rows == s.cols) continue;
-      PanelMap B = below(s);
-      D.template triangularView<Eigen::Lower>().adjoint().template solveInPlace<Eigen::OnTheRight>(B);
+      // U = -L_B L_B^T, lower triangle, column by column; then added to the ancestors' panels.
       const int m = s.rows - s.cols;
-      Eigen::Map<MatrixX> U(update_storage_.data(), m, m);
-      // Its lower triangle only (the scatter's blocks are on or below U's block diagonal, and the upper part of a
-      // diagonal block lands in the upper part of a diagonal panel block, which nothing reads).
-      U.template triangularView<Eigen::Lower>() = B * B.transpose();
-      for (std::size_t u = update_begin_[k]; u < update_begin_[k + 1]; ++u) {
-        const BlockOp& op = updates_[u];
-        PanelMap(panels_.data() + op.dst, op.rows, op.cols, Eigen::OuterStride<>(op.dst_ld)) -=
-            Eigen::Map<const MatrixX, 0, Eigen::OuterStride<>>(U.data() + op.src, op.rows, op.cols,
-                                                               Eigen::OuterStride<>(m));
+      Scalar* U = update_storage_.data();
+      for (int u = 0; u < m; ++u) {
+        Scalar* column = U + std::size_t(u) + std::size_t(u) * std::size_t(m);
+        std::fill_n(column, m - u, Scalar(0));
+        supernodal_detail::subtract_products(simd, column, m - u, panel + s.cols + u, s.rows, s.cols);
+      }
+      for (std::size_t e = update_begin_[k]; e < update_begin_[k + 1]; ++e) {
+        const BlockOp& op = updates_[e];
+        Scalar* dst = panels_.data() + op.dst;
+        const Scalar* src = U + op.src;
+        for (int j = 0; j < op.cols; ++j) {
+          for (int i = op.lower_only ? j : 0; i < op.rows; ++i) {
+            dst[std::size_t(i) + std::size_t(j) * std::size_t(op.dst_ld)] += src[std::size_t(i) + std::size_t(j) * std::size_t(m)];
+          }
+        }
       }
     }
     return supernodes_.empty() || pivot_ratio_acceptable<Scalar>(min_pivot, size_);
