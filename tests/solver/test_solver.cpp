@@ -375,9 +375,10 @@ TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S'
   }
 }
 
-TEST_CASE("the supernodal factorisation's AVX2 kernels give bit-identical solutions to the portable ones") {
-  // Panels of 1 to ~60 rows: the kernel's chunks of 16 and 4 rows and its single-row tail all run, in the
-  // panel's columns and in the update's. Each level's solution equals the portable one's bit for bit.
+TEST_CASE("the supernodal factorisation's AVX-512 and AVX2 kernels give bit-identical solutions to the portable ones") {
+  // Panels of up to 35-47 rows (the three seeds): the kernels' chunks (32 and 8 rows on AVX-512, 16 and 4 on
+  // AVX2) and their remainders all run, in the panels' columns and in the updates. Each level's solution equals
+  // the portable one's bit for bit.
   for (const unsigned seed : {11u, 12u, 13u}) {
     CAPTURE(seed);
     const BlockPatternMatrix m = random_block_pattern_matrix(20, {1, 4, 5, 6, 9}, seed);

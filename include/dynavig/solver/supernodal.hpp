@@ -10,11 +10,11 @@
 // copy S into the supernodes' dense panels and scatter each supernode's update into its ancestors'.
 // Factorisation, right-looking over the supernodes: per supernode, L_D = chol(D) and L_B = B L_D^-T in one
 // pass down its panel's columns, then U = L_B L_B^T is subtracted from the panels of the supernodes owning
-// its columns. Both steps are one kernel, y -= sum_k a_k c_k over columns a_k (portable, and AVX2 where the
-// CPU has it: simd.hpp, the same operations per entry in the same order, so bit-identical); Eigen's LLT, TRSM
-// and GEMM spent more on calls and packing than on arithmetic at a window's panel sizes (4-101 columns,
-// bench/RESULTS.md). The order of every operation depends on the pattern only, never on the values, the
-// thread count or the CPU.
+// its columns. Both steps are one kernel, y -= sum_k a_k c_k over columns a_k (portable, and AVX2 / AVX-512
+// where the CPU has them: simd.hpp; the same operations per entry in the same order, so bit-identical);
+// Eigen's LLT, TRSM and GEMM spent more on calls and packing than on arithmetic at a window's panel sizes
+// (4-101 columns, bench/RESULTS.md). The order of every operation depends on the pattern only, never on the
+// values, the thread count or the CPU.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
