@@ -378,7 +378,12 @@ TEST_CASE("the supernodal back end solves S x = b on a block pattern, reading S'
 TEST_CASE("the supernodal factorisation's AVX-512 and AVX2 kernels give bit-identical solutions to the portable ones") {
   // Panels of up to 35-47 rows (the three seeds): the kernels' chunks (32 and 8 rows on AVX-512, 16 and 4 on
   // AVX2) and their remainders all run, in the panels' columns and in the updates. Each level's solution equals
-  // the portable one's bit for bit.
+  // the portable one's bit for bit. A CPU without a level runs the next narrower one for it.
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+  MESSAGE("this CPU has AVX-512F: " << bool(__builtin_cpu_supports("avx512f")) << ", AVX2: " << bool(__builtin_cpu_supports("avx2")));
+#else
+  MESSAGE("portable build: every level runs the portable kernels");
+#endif
   for (const unsigned seed : {11u, 12u, 13u}) {
     CAPTURE(seed);
     const BlockPatternMatrix m = random_block_pattern_matrix(20, {1, 4, 5, 6, 9}, seed);
@@ -389,8 +394,8 @@ TEST_CASE("the supernodal factorisation's AVX-512 and AVX2 kernels give bit-iden
       solver::detail::simd_level_limit() = level;
       solver::SupernodalSolver<double> supernodal(n, m.offsets, m.sizes, m.lower);
       MatrixX S_lower = m.S;
-      VectorX x;
-      REQUIRE(supernodal.solve(S_lower, b, x));
+      VectorX x = VectorX::Zero(n);
+      CHECK(supernodal.solve(S_lower, b, x));  // not REQUIRE: the limit is restored below whatever happens
       solutions.push_back(x);
     }
     solver::detail::simd_level_limit() = solver::detail::kSimdAvx512;

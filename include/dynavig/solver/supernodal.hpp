@@ -234,7 +234,7 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
     std::size_t src, dst;
     int src_ld, dst_ld, rows, cols;
     bool transposed;  // assembly: the panel block is the transpose of S_lower's
-    bool lower_only;  // assembly of a diagonal block: S_lower's upper part is stale
+    bool lower_only;  // a diagonal block: its lower part only (S_lower's upper part is stale; U is computed there only)
   };
 
   // AMD on the block graph: order_[q] is the block eliminated q-th, position_[b] its inverse.
@@ -379,7 +379,7 @@ class SupernodalSolver final : public ReducedSystemSolver<Scalar> {
           op.rows = block_rows(s, i);
           op.cols = block_rows(s, j);
           op.transposed = false;
-          op.lower_only = i == j;  // U's diagonal blocks: their lower part only (U is computed there only)
+          op.lower_only = i == j;
           updates_.push_back(op);
         }
       }
