@@ -16,7 +16,6 @@
 // (4-101 columns, bench/RESULTS.md). The order of every operation depends on the pattern only, never on the
 // values, the thread count or the CPU.
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCore>
