@@ -164,16 +164,14 @@ frontend:
   keyframe_tracked_ratio: 0.3
   # new keyframe: time since the last one, s; > 0
   keyframe_max_interval: 0.5
+  # motion state: frames (with a camera pose) over which features and boxes are judged; >= 2
+  motion_frames: 20
   # motion state: relative std of the static-triangulated depth sequence above which an object moves; > 0
   motion_threshold: 0.1
   # motion state: minimum ray angle, rad; in [0, pi)
   motion_min_parallax: 0.02
   # motion state: features an object needs; >= 1
   motion_min_features: 3
-  # motion state: keyframes used; >= 2
-  motion_window: 10
-  # motion state from the boxes: frames used; >= 2
-  motion_box_frames: 20
   # motion state from the boxes: box edge noise, px; > 0
   motion_box_sigma_px: 2.0
   # motion state from the boxes: how far the part of an object its box sees moves as the view changes, m; > 0

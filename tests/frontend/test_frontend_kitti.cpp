@@ -280,7 +280,7 @@ TEST_CASE("sim replica of real KITTI 0001: label boxes associated, motion states
       if (v >= 0.5 && v <= 2.0) continue;
       std::vector<dynavig::test::TrueView> window;  // as in test_frontend_sim.cpp
       for (const auto& [g, w] : views[ob.source_id])
-        if (g > f - config.motion_box_frames && g < f) window.push_back(w);
+        if (g > f - config.motion_frames && g < f) window.push_back(w);
       if (dynavig::test::tellable(config, img.cols, img.rows, ob.cls, window))
         ++judged, judged_correct += ob.motion == (v < 0.5 ? MotionState::kStatic : MotionState::kMoving);
     }

@@ -115,12 +115,12 @@ TEST_CASE("sim: object ids are consistent with the true objects in >= 95% of obj
   }
 }
 
-TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp over the keyframes)") {
+TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp over the last motion_frames frames)") {
   const SimClip& clip = urban_clip();
   Frontend fe(clip.config());
   // N: an object is judged once it has been seen for this many frames: the box classifier needs boxes over
   // at least 1 s with camera poses (the pose of a frame arrives after it) that pin its scale down, the
-  // feature classifier three keyframes (one every <= 0.5 s) with parallax.
+  // feature classifier three posed frames of a feature with parallax.
   const int N = 20;
   std::map<int, int> seen;
   std::map<int, std::map<int, test::TrueView>> views;  // true object -> frame -> its view
@@ -146,11 +146,11 @@ TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp ove
       } else {
         ++moving, moving_moving += o.motion == MotionState::kMoving, moving_static += o.motion == MotionState::kStatic;
       }
-      // The views the front-end's windows held: boxes of the last motion_box_frames frames with a pose (the
+      // The views the front-end's windows held: features and boxes of the last motion_frames frames with a pose (the
       // frame's own arrives after it).
       std::vector<test::TrueView> window;
       for (const auto& [g, v] : views[o.source_id])
-        if (g > f - fe.config().motion_box_frames && g < f) window.push_back(v);
+        if (g > f - fe.config().motion_frames && g < f) window.push_back(v);
       if (test::tellable(fe.config(), W, H, o.cls, window)) ++judged, judged_correct += right;
       if (o.motion == MotionState::kStatic)  // a static object's features join the static set
         for (const auto& g : out.features) CHECK(g.object_id != o.id);
@@ -169,8 +169,9 @@ TEST_CASE("sim: motion states from the camera poses (object/motion_state.hpp ove
   // Issue 6: 95 % correct, "unknown" counted as an error except where neither cue can tell (test::tellable:
   // car-frames whose true boxes carry less information on the object's scale than the class prior and whose
   // centre shows less than min_parallax, parked cars near the direction of travel 25-45 m ahead). 75 of 82
-  // (91 %) before the feature test took each feature's newest posed frame (docs/objects.md); 78 of 82 since.
-  // Counting every car-frame it is not met (docs/objects.md).
+  // (91 %) before the feature test took each feature's newest posed frame (docs/objects.md); 78 of 82 since;
+  // 82 of 82 since it takes every frame's observations (session 27). Counting every car-frame it is not met
+  // (84 %, docs/objects.md).
   CHECK_MESSAGE(correct_judged >= 0.95, "motion state correct in " << correct_judged << " of the tellable car-frames, issue 6 asks for 0.95");
   WARN_MESSAGE(correct >= 0.95, "motion state correct in " << correct << " of all car-frames, unknown counted as an error");
 }

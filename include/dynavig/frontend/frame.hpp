@@ -137,15 +137,15 @@ struct FrontendConfig {
   double keyframe_tracked_ratio = 0.3;  // features still tracked from the last keyframe / its features
   double keyframe_max_interval = 0.5;   // s since the last keyframe
 
-  // Motion state (object/motion_state.hpp) over the keyframes with a camera pose (set_camera_pose) and each
-  // object feature's newest frame with one
-  double motion_threshold = 0.1;   // relative std of the static-triangulated depth sequence
+  // Motion state (object/motion_state.hpp) over the last motion_frames frames with a camera pose
+  // (set_camera_pose), from the objects' features (each triangulated as static over its observations in those
+  // frames) and from their boxes alone (classify_box_motion: prior-height depth and centre ray of each box, one
+  // static point and scale fitted); moving when either says so. Every frame rather than every keyframe: on
+  // far objects features live for a few keyframes only (session 27, docs/objects.md).
+  int motion_frames = 20;             // 2 s at 10 Hz
+  double motion_threshold = 0.1;      // relative std of the static-triangulated depth sequence
   double motion_min_parallax = 0.02;  // rad
   int motion_min_features = 3;
-  int motion_window = 10;          // keyframes used
-  // and from the boxes alone (classify_box_motion: prior-height depth and centre ray of each box, one static
-  // point and scale fitted), over the last motion_box_frames frames with a pose; moving when either says so
-  int motion_box_frames = 20;        // 2 s at 10 Hz
   double motion_box_sigma_px = 2.0;  // box edge noise, px
   double motion_box_extent = 0.5;    // m, how far the part of an object its box sees moves as the view changes
 

@@ -58,13 +58,10 @@ struct Feature {
   cv::Mat descriptor;  // 1 x 32, CV_8U; empty when none could be computed
   bool in_keyframe = false;
   cv::Point2f keyframe_pt;
-  std::vector<object::FeatureObservation<double>> history;  // keyframe sequence number, xy; while on an object
-  // The last kRecentFrames frames' observations (frame index, xy), while on an object: the motion test adds the
-  // newest one with a camera pose after the last keyframe, so that it sees the parallax up to the newest pose.
-  std::deque<object::FeatureObservation<double>> recent;
+  // Its observations (frame index, xy) over the last motion_frames frames, while on an object: the motion
+  // test triangulates them over the frames with a camera pose.
+  std::deque<object::FeatureObservation<double>> observations;
 };
-
-constexpr int kRecentFrames = 4;  // covers a back-end up to 3 frames behind (replay: pose_lag_frames 2)
 
 struct Corner {
   float value;
@@ -166,7 +163,6 @@ struct Frontend::State {
   bool need_keyframe = true;
   double keyframe_time = 0;
   int keyframe_features = 0;
-  std::vector<int> keyframe_frames;  // frame index of each keyframe, by sequence number
   std::map<int, SE3d> poses;         // frame index -> T_NC
   std::map<int, std::map<int, object::BoxObservation<double>>> boxes;  // object id -> frame index -> its box
 
@@ -425,7 +421,7 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         if (t && t->last_frame == out.index) continue;  // its object is detected elsewhere: it slid off
         if (t) label = f.object;                        // undetected object: the feature stays on it
       }
-      if (label != f.object) f.history.clear(), f.recent.clear();
+      if (label != f.object) f.observations.clear();
       f.object = label;
       if (w != i) S.features[w] = std::move(f);
       ++w;
@@ -523,41 +519,23 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
     const double ratio = S.keyframe_features > 0 ? double(still) / S.keyframe_features : 0.0;
     out.keyframe = S.need_keyframe || detail::median_of(parallax) >= C.keyframe_parallax ||
                    ratio < C.keyframe_tracked_ratio || time - S.keyframe_time >= C.keyframe_max_interval;
-    for (auto& f : S.features) {
-      if (f.object < 0) continue;
-      f.recent.push_back({out.index, C.camera.unproject(Eigen::Vector2d(f.pt.x, f.pt.y)).head<2>()});
-      if (int(f.recent.size()) > detail::kRecentFrames) f.recent.pop_front();
-    }
     if (out.keyframe) {
       S.need_keyframe = false;
       S.keyframe_time = time;
       S.keyframe_features = int(S.features.size());
-      const int seq = int(S.keyframe_frames.size());
-      S.keyframe_frames.push_back(out.index);
-      for (auto& f : S.features) {
-        f.in_keyframe = true, f.keyframe_pt = f.pt;
-        if (f.object < 0) continue;
-        f.history.push_back({seq, f.recent.back().xy});
-        if (int(f.history.size()) > C.motion_window) f.history.erase(f.history.begin());
-      }
+      for (auto& f : S.features) f.in_keyframe = true, f.keyframe_pt = f.pt;
     }
   }
 
-  // ---- motion state of the detected objects: their features over the keyframes, their boxes over the frames ----
+  // ---- motion state of the detected objects: their features and their boxes over the last motion_frames frames ----
   {
-    const int n_kf = int(S.keyframe_frames.size());
-    const int first = std::max(0, n_kf - C.motion_window);
-    std::vector<SE3d> T_NC;
-    std::vector<int> slot(std::size_t(n_kf), -1);  // keyframe sequence number -> index into T_NC
-    for (int k = first; k < n_kf; ++k) {
-      const auto it = S.poses.find(S.keyframe_frames[std::size_t(k)]);
-      if (it == S.poses.end()) continue;
-      slot[std::size_t(k)] = int(T_NC.size());
-      T_NC.push_back(it->second);
+    const int first = out.index - std::max(1, C.motion_frames) + 1;
+    for (auto& f : S.features) {
+      if (f.object < 0) continue;
+      f.observations.push_back({out.index, C.camera.unproject(Eigen::Vector2d(f.pt.x, f.pt.y)).head<2>()});
+      while (f.observations.front().frame < first) f.observations.pop_front();
     }
-    const int first_box = out.index - C.motion_box_frames + 1;
-    const int keep = first < n_kf ? std::min(first_box, S.keyframe_frames[std::size_t(first)]) : first_box;
-    S.poses.erase(S.poses.begin(), S.poses.lower_bound(keep));
+    S.poses.erase(S.poses.begin(), S.poses.lower_bound(first));
     const object::PriorHeights<double> heights;
     std::vector<const object::ClassPrior<double>*> priors(dets.size());  // per detection; null: no prior height
     for (std::size_t d = 0; d < dets.size(); ++d) {
@@ -568,18 +546,16 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         S.boxes[ids[d]][out.index] = box;
     }
     for (auto it = S.boxes.begin(); it != S.boxes.end();) {
-      it->second.erase(it->second.begin(), it->second.lower_bound(first_box));
+      it->second.erase(it->second.begin(), it->second.lower_bound(first));
       it = it->second.empty() ? S.boxes.erase(it) : std::next(it);
     }
-    std::vector<SE3d> box_T_NC;
-    std::map<int, int> box_slot;  // frame index -> index into box_T_NC
-    for (auto it = S.poses.lower_bound(first_box); it != S.poses.end(); ++it)
-      box_slot[it->first] = int(box_T_NC.size()), box_T_NC.push_back(it->second);
+    std::vector<SE3d> T_NC;
+    std::map<int, int> slot;  // frame index -> index into T_NC
+    for (const auto& [index, pose] : S.poses) slot[index] = int(T_NC.size()), T_NC.push_back(pose);
     object::MotionStateOptions<double> options;
     options.threshold = C.motion_threshold;
     options.min_parallax = C.motion_min_parallax;
     options.min_features = C.motion_min_features;
-    std::map<int, int> recent_slot;  // frame index -> index into T_NC, for the features' newest observations
     for (std::size_t d = 0; d < dets.size(); ++d) {
       const int id = ids[d];
       object::MotionState feature_state = MotionState::kUnknown, box_state = MotionState::kUnknown;
@@ -589,17 +565,8 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
         for (const auto& f : S.features) {
           if (f.object != id) continue;
           object::FeatureTrack<double> track;
-          for (const auto& obs : f.history)
-            if (obs.frame >= first && slot[std::size_t(obs.frame)] >= 0) track.push_back({slot[std::size_t(obs.frame)], obs.xy});
-          const int last_keyframe = f.history.empty() ? -1 : S.keyframe_frames[std::size_t(f.history.back().frame)];
-          for (auto r = f.recent.rbegin(); r != f.recent.rend() && r->frame > last_keyframe; ++r) {
-            const auto pose = S.poses.find(r->frame);
-            if (pose == S.poses.end()) continue;
-            const auto [extra, fresh] = recent_slot.emplace(r->frame, int(T_NC.size()));
-            if (fresh) T_NC.push_back(pose->second);
-            track.push_back({extra->second, r->xy});
-            break;
-          }
+          for (const auto& obs : f.observations)
+            if (const auto at = slot.find(obs.frame); at != slot.end()) track.push_back({at->second, obs.xy});
           if (track.size() >= 3) tracks.push_back(std::move(track));
         }
         const auto features = object::classify_motion_state(T_NC, tracks, options);
@@ -608,12 +575,12 @@ inline FrontendFrame Frontend::process(const cv::Mat& image, double time, const 
       if (const auto it = S.boxes.find(id); priors[d] && it != S.boxes.end()) {
         std::vector<object::BoxObservation<double>> seen;
         for (auto [index, box] : it->second)
-          if (const auto slot_it = box_slot.find(index); slot_it != box_slot.end()) box.frame = slot_it->second, seen.push_back(box);
-        box_state = object::classify_box_motion(box_T_NC, seen, motion_box_options(C, priors[d]->sigma_scale)).state;
+          if (const auto at = slot.find(index); at != slot.end()) box.frame = at->second, seen.push_back(box);
+        box_state = object::classify_box_motion(T_NC, seen, motion_box_options(C, priors[d]->sigma_scale)).state;
         // The features' static verdict is blind to motion along the camera's path: dropped where the object's
         // size at the depth it implies does not fit the class (check_static_scale; kept without a usable box).
         if (feature_state == MotionState::kStatic &&
-            !object::check_static_scale(T_NC, tracks, feature_statistic, box_T_NC, seen, priors[d]->sigma_scale, priors[d]->length, options).plausible())
+            !object::check_static_scale(T_NC, tracks, feature_statistic, T_NC, seen, priors[d]->sigma_scale, priors[d]->length, options).plausible())
           feature_state = MotionState::kUnknown;
       }
       const MotionState state = feature_state == MotionState::kMoving || box_state == MotionState::kMoving ? MotionState::kMoving

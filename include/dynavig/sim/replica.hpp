@@ -17,7 +17,8 @@
 //   (the label's box in camera 0: corners loc + Ry(ry) [+-l/2, -h..0, +-w/2], taken into N with the
 //   frame's camera pose); across gaps in a track the bottom centre and yaw are interpolated linearly in N.
 // - The static world lines the real path (a route through the oxts positions, ground at the body's
-//   height minus 0.93 m), clear of the path and of every object position.
+//   height minus 0.93 m), clear of the path, of every object position and of the line of sight from the
+//   camera to every labelled object.
 // Image_02 projection: the renderer uses the camera centre t2 = K^-1 P2[:,3], so it projects exactly as
 // P2 does (DESIGN's (P2[0,3]/fx, P2[1,3]/fy, P2[2,3]) differs from it by ~1.7 px in x for KITTI's P2).
 
@@ -464,6 +465,21 @@ inline bool generate_replica(const ReplicaOptions& opt, ReplicaSummary* summary,
   for (const auto& p : path_xy) keep.add(p, 2.5);
   for (const auto& frame : S.objects)
     for (const auto& o : frame) keep.add(o.p_N.head<2>(), 0.5 * std::hypot(o.l, o.w) + 0.5);
+  // A labelled object was seen by the real camera, so nothing may stand between them: the wedge from the
+  // camera to the object's footprint (sampled every metre, as wide as the footprint's reach at that distance)
+  // stays clear of the world, else a building would hide a car the labels say is in view.
+  for (std::size_t f = 0; f < S.objects.size(); ++f) {
+    const Eigen::Vector2d eye = S.poses[f].T_NB.translation().head<2>();
+    for (const auto& o : S.objects[f]) {
+      if (!o.labelled) continue;
+      const Eigen::Vector2d ray = o.p_N.head<2>() - eye;
+      const int samples = static_cast<int>(ray.norm());
+      for (int i = 1; i < samples; ++i) {
+        const double share = static_cast<double>(i) / samples;
+        keep.add(eye + share * ray, share * 0.5 * std::hypot(o.l, o.w));
+      }
+    }
+  }
   RoadLayout layout;
   S.world = build_world(road, layout, terrain, keep, opt.seed);
   const StaticWorld& world = S.world;

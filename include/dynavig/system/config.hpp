@@ -231,12 +231,12 @@ void visit_config(V& v, frontend::FrontendConfig& c) {
   v.value("keyframe_tracked_ratio", c.keyframe_tracked_ratio, closed(0, 1),
           "new keyframe: features still tracked from the last keyframe / its features, below this");
   v.value("keyframe_max_interval", c.keyframe_max_interval, positive(), "new keyframe: time since the last one, s");
+  v.value("motion_frames", c.motion_frames, at_least(2),
+          "motion state: frames (with a camera pose) over which features and boxes are judged");
   v.value("motion_threshold", c.motion_threshold, positive(),
           "motion state: relative std of the static-triangulated depth sequence above which an object moves");
   v.value("motion_min_parallax", c.motion_min_parallax, angle(), "motion state: minimum ray angle, rad");
   v.value("motion_min_features", c.motion_min_features, at_least(1), "motion state: features an object needs");
-  v.value("motion_window", c.motion_window, at_least(2), "motion state: keyframes used");
-  v.value("motion_box_frames", c.motion_box_frames, at_least(2), "motion state from the boxes: frames used");
   v.value("motion_box_sigma_px", c.motion_box_sigma_px, positive(), "motion state from the boxes: box edge noise, px");
   v.value("motion_box_extent", c.motion_box_extent, positive(),
           "motion state from the boxes: how far the part of an object its box sees moves as the view changes, m");
