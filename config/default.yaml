@@ -164,7 +164,8 @@ frontend:
   keyframe_tracked_ratio: 0.3
   # new keyframe: time since the last one, s; > 0
   keyframe_max_interval: 0.5
-  # motion state: frames (with a camera pose) over which features and boxes are judged; >= 2
+  # motion state: the last frames whose camera poses (the newest frame's comes after it) judge features (3
+  # posed observations each) and boxes (5 over 1 s); >= 4
   motion_frames: 20
   # motion state: relative std of the static-triangulated depth sequence above which an object moves; > 0
   motion_threshold: 0.1

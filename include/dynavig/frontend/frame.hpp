@@ -142,7 +142,7 @@ struct FrontendConfig {
   // frames) and from their boxes alone (classify_box_motion: prior-height depth and centre ray of each box, one
   // static point and scale fitted); moving when either says so. Every frame rather than every keyframe: on
   // far objects features live for a few keyframes only (session 27, docs/objects.md).
-  int motion_frames = 20;             // 2 s at 10 Hz
+  int motion_frames = 20;             // 2 s at 10 Hz; the newest frame's pose comes after it, so N - 1 count
   double motion_threshold = 0.1;      // relative std of the static-triangulated depth sequence
   double motion_min_parallax = 0.02;  // rad
   int motion_min_features = 3;
@@ -166,7 +166,8 @@ class Frontend {
   FrontendFrame process(const cv::Mat& gray, double time, const std::vector<Detection>& detections);
 
   // The camera pose of frame `index` (as returned by process), from the estimator or ground truth. Objects'
-  // motion states are computed from the keyframes that have one; without poses they stay kUnknown.
+  // motion states are computed over the frames of the last motion_frames that have one; without poses they
+  // stay kUnknown.
   void set_camera_pose(int index, const SE3d& T_NC);
 
   const FrontendConfig& config() const;

@@ -2,7 +2,7 @@
 // Motion-state classification of an object (DESIGN §4): triangulate its features as if static and look at
 // how consistent the resulting depths are.
 //
-// Each feature f is seen at keyframes k_0 < k_1 < ... with normalised-plane observations x_j = (x, y) and
+// Each feature f is seen in frames k_0 < k_1 < ... with normalised-plane observations x_j = (x, y) and
 // camera poses T_NC[k]. As if static, the pair (k_0, k_j) triangulates f by the midpoint of the two rays
 //   c_0 + d_0 b_0,  c_j + d_j b_j,   b = R_NC [x, y, 1]  (so d is the depth, z in that camera),
 // minimising |c_0 + d_0 b_0 - c_j - d_j b_j|^2 (normal equations below; their determinant is
@@ -44,7 +44,7 @@ inline const char* to_string(MotionState s) {
   return "?";
 }
 
-// One observation of a feature: the index of the keyframe (into the caller's camera poses) and the
+// One observation of a feature: the index of its frame (into the caller's camera poses) and the
 // normalised-plane coordinates.
 template <typename Scalar>
 struct FeatureObservation {
@@ -172,7 +172,7 @@ bool triangulate_static(const std::vector<SE3<Scalar>>& T_NC, const FeatureTrack
   return true;
 }
 
-// Classifies an object from its features' tracks over the keyframes whose camera poses are T_NC.
+// Classifies an object from its features' tracks over the frames whose camera poses are T_NC.
 template <typename Scalar>
 MotionStateResult<Scalar> classify_motion_state(const std::vector<SE3<Scalar>>& T_NC,
                                                 const std::vector<FeatureTrack<Scalar>>& tracks,

@@ -468,8 +468,9 @@ inline bool generate_replica(const ReplicaOptions& opt, ReplicaSummary* summary,
   // A labelled object was seen by the real camera, so nothing may stand between them: the wedge from the
   // camera to the object's footprint (sampled every metre, as wide as the footprint's reach at that distance)
   // stays clear of the world, else a building would hide a car the labels say is in view.
+  const SE3<double> T_B_C2 = SE3<double>(Eigen::Matrix4d(T_C2_B_exact(S.calib))).inverse();
   for (std::size_t f = 0; f < S.objects.size(); ++f) {
-    const Eigen::Vector2d eye = S.poses[f].T_NB.translation().head<2>();
+    const Eigen::Vector2d eye = (S.poses[f].T_NB * T_B_C2).translation().head<2>();
     for (const auto& o : S.objects[f]) {
       if (!o.labelled) continue;
       const Eigen::Vector2d ray = o.p_N.head<2>() - eye;
@@ -519,7 +520,6 @@ inline bool generate_replica(const ReplicaOptions& opt, ReplicaSummary* summary,
   if (!detail::copy_prefix(stamp_lines, n, raw / "image_02" / "timestamps.txt", error)) return false;
 
   Renderer renderer(S.calib);
-  const SE3<double> T_B_C2 = SE3<double>(Eigen::Matrix4d(T_C2_B_exact(S.calib))).inverse();
   cv::Mat image;
   for (std::size_t f = 0; f < n && opt.render; ++f) {
     std::vector<Triangle> dyn;

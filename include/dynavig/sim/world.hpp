@@ -28,6 +28,7 @@ struct Keepout {
   std::vector<Eigen::Vector2d> points;
   std::vector<double> radius;
   double cell = 10.0;
+  double max_radius = 0.0;  // clear() scans the cells within this (plus the rectangle and margin) of a query
   std::vector<std::vector<int>> grid;
   Eigen::Vector2d origin;
   int nx = 0, ny = 0;
@@ -35,6 +36,7 @@ struct Keepout {
   void build() {
     Eigen::Vector2d lo(1e18, 1e18), hi(-1e18, -1e18);
     for (const auto& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+    for (double r : radius) max_radius = std::max(max_radius, r);
     origin = lo - Eigen::Vector2d(cell, cell);
     nx = static_cast<int>((hi.x() - origin.x()) / cell) + 2;
     ny = static_cast<int>((hi.y() - origin.y()) / cell) + 2;
@@ -47,7 +49,7 @@ struct Keepout {
   }
   // True if the rectangle (centre c, heading yaw, half sizes hl, hw) keeps `margin` from every point.
   bool clear(const Eigen::Vector2d& c, double yaw, double hl, double hw, double margin) const {
-    const double reach = std::hypot(hl, hw) + margin + 3.0;
+    const double reach = std::hypot(hl, hw) + margin + max_radius;
     const int x0 = std::max(0, static_cast<int>((c.x() - reach - origin.x()) / cell));
     const int x1 = std::min(nx - 1, static_cast<int>((c.x() + reach - origin.x()) / cell));
     const int y0 = std::max(0, static_cast<int>((c.y() - reach - origin.y()) / cell));

@@ -231,8 +231,9 @@ void visit_config(V& v, frontend::FrontendConfig& c) {
   v.value("keyframe_tracked_ratio", c.keyframe_tracked_ratio, closed(0, 1),
           "new keyframe: features still tracked from the last keyframe / its features, below this");
   v.value("keyframe_max_interval", c.keyframe_max_interval, positive(), "new keyframe: time since the last one, s");
-  v.value("motion_frames", c.motion_frames, at_least(2),
-          "motion state: frames (with a camera pose) over which features and boxes are judged");
+  v.value("motion_frames", c.motion_frames, at_least(4),
+          "motion state: the last frames whose camera poses (the newest frame's comes after it) judge features "
+          "(3 posed observations each) and boxes (5 over 1 s)");
   v.value("motion_threshold", c.motion_threshold, positive(),
           "motion state: relative std of the static-triangulated depth sequence above which an object moves");
   v.value("motion_min_parallax", c.motion_min_parallax, angle(), "motion state: minimum ray angle, rad");

@@ -280,8 +280,9 @@ class Estimator {
   const ObjectTracker* objects() const { return tracker_ ? &*tracker_ : nullptr; }
 
   bool initialized() const { return initialized_; }
-  // The newest state (keyframe or propagated frame); identity before initialisation.
+  // The newest state (keyframe or propagated frame) and its frame; identity and -1 before initialisation.
   const NavState<double>& latest() const { return latest_; }
+  int latest_frame() const { return latest_frame_; }
   const EstimatorStats& stats() const { return stats_; }
   const EstimatorOptions& options() const { return options_; }
   // Camera poses T_NC of the window's keyframes (frame, pose), for the front-end's motion states.
@@ -531,7 +532,7 @@ class Estimator {
   // frames before it are skipped, the later ones processed.
   bool start_from(int first_frame, const NavState<double>& x0, const Eigen::Matrix<double, 15, 1>& sigma) {
     first_prior_.emplace(imu::NavStatePrior<double>(x0, sigma));
-    latest_ = x0;
+    latest_ = x0, latest_frame_ = first_frame;
     initialized_ = true;
     // Frames before the first fix used cannot be estimated; the rest go through the window.
     while (!buffer_.empty() && buffer_.front().frame < first_frame) {
@@ -593,7 +594,7 @@ class Estimator {
     }
     const NavState<double> predicted =
         pim ? pim->predict(x_last, options_.gravity) : motion::ConstantVelocityFactor<double>::predict(x_last, f.t - last.t);
-    latest_ = predicted;
+    latest_ = predicted, latest_frame_ = f.frame;
     const bool keyframe = f.keyframe || (f.gnss && options_.use_gnss);
     if (!keyframe) {
       Follower follower;
@@ -891,7 +892,7 @@ class Estimator {
     // test_estimator's scene with a keyframe every 0.5 s) drop 355 good observations and diverge (RMS 28 m).
     // Huber bounds the outliers' pull until a solve converges.
     if (summary.termination != solver::Termination::kMaxIterations) remove_outliers(0, options_.outlier_pixels);
-    latest_ = state_of(*window_.back());
+    latest_ = state_of(*window_.back()), latest_frame_ = window_.back()->frame;
     stats_.last_solve_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   }
 
@@ -1097,6 +1098,7 @@ class Estimator {
   std::optional<solver::LinearPrior<double>> prior_;
   bool marginalize_points_ = false;  // see EstimatorOptions::marginalize_points_yaw_sigma
   NavState<double> latest_;
+  int latest_frame_ = -1;
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
   std::optional<ObjectTracker> tracker_;

@@ -649,7 +649,16 @@ inline io::Result<ReplayResult> run_replay(const ReplayOptions& o, const ReplayI
     for (const auto& e : estimator.take_object_estimates()) object_estimates[e.object_id].push_back(e);
     {
       std::lock_guard<std::mutex> lock(poses_mutex);
-      if (vision && out.frame.keyframe) poses.emplace_back(k, estimator.keyframe_camera_poses());
+      // The front-end's motion states triangulate over every frame with a pose: the window's keyframes
+      // (refined by each solve) and each frame's own newest estimate (propagated when it is no keyframe).
+      if (vision) {
+        std::vector<std::pair<int, SE3d>> update;
+        if (out.frame.keyframe) update = estimator.keyframe_camera_poses();
+        if (estimator.initialized() && estimator.latest_frame() == k &&
+            std::none_of(update.begin(), update.end(), [&](const auto& u) { return u.first == k; }))
+          update.emplace_back(k, SE3d(estimator.latest().R, estimator.latest().p) * estimator.options().T_BC);
+        if (!update.empty()) poses.emplace_back(k, std::move(update));
+      }
       backend_done = k;
     }
     backend_progress.notify_all();
