@@ -280,9 +280,8 @@ class Estimator {
   const ObjectTracker* objects() const { return tracker_ ? &*tracker_ : nullptr; }
 
   bool initialized() const { return initialized_; }
-  // The newest state (keyframe or propagated frame) and its frame; identity and -1 before initialisation.
+  // The newest state (keyframe or propagated frame); identity before initialisation.
   const NavState<double>& latest() const { return latest_; }
-  int latest_frame() const { return latest_frame_; }
   const EstimatorStats& stats() const { return stats_; }
   const EstimatorOptions& options() const { return options_; }
   // Camera poses T_NC of the window's keyframes (frame, pose), for the front-end's motion states.
@@ -290,6 +289,11 @@ class Estimator {
     std::vector<std::pair<int, SE3d>> out;
     for (const auto& kf : window_) out.emplace_back(kf->frame, pose_of(*kf) * options_.T_BC);
     return out;
+  }
+  // Camera pose T_NC of the newest state (frame, pose); none before initialisation.
+  std::optional<std::pair<int, SE3d>> latest_camera_pose() const {
+    if (latest_frame_ < 0) return std::nullopt;
+    return std::pair<int, SE3d>(latest_frame_, SE3d(latest_.R, latest_.p) * options_.T_BC);
   }
 
  private:
@@ -1098,7 +1102,7 @@ class Estimator {
   std::optional<solver::LinearPrior<double>> prior_;
   bool marginalize_points_ = false;  // see EstimatorOptions::marginalize_points_yaw_sigma
   NavState<double> latest_;
-  int latest_frame_ = -1;
+  int latest_frame_ = -1;  // the frame of latest_
   std::vector<FrameEstimate> finished_;
   EstimatorStats stats_;
   std::optional<ObjectTracker> tracker_;

@@ -654,9 +654,9 @@ inline io::Result<ReplayResult> run_replay(const ReplayOptions& o, const ReplayI
       if (vision) {
         std::vector<std::pair<int, SE3d>> update;
         if (out.frame.keyframe) update = estimator.keyframe_camera_poses();
-        if (estimator.initialized() && estimator.latest_frame() == k &&
-            std::none_of(update.begin(), update.end(), [&](const auto& u) { return u.first == k; }))
-          update.emplace_back(k, SE3d(estimator.latest().R, estimator.latest().p) * estimator.options().T_BC);
+        const auto latest = estimator.latest_camera_pose();
+        if (latest && latest->first == k && std::none_of(update.begin(), update.end(), [&](const auto& u) { return u.first == k; }))
+          update.push_back(*latest);
         if (!update.empty()) poses.emplace_back(k, std::move(update));
       }
       backend_done = k;
