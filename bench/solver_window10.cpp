@@ -54,6 +54,7 @@ void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
   }
   state.counters["final_cost"] = summary.final_cost;
   state.counters["iterations"] = summary.iterations;
+  state.counters["successful_steps"] = summary.successful_steps;
   state.counters["reduced_size"] = summary.reduced_size;
   state.counters["ms_analyze"] = 1e3 * summary.time_analyze;
   state.counters["ms_linearize"] = 1e3 * summary.time_linearize;

@@ -88,14 +88,14 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
   }
 
   void add_point(int, int k, const SystemLayout& layout, const Scalar* storage,
-                 Scalar* V, Scalar* gp, Scalar* W) const override {
+                 Scalar* V, Scalar* gp, Scalar* W, int w_ld) const override {
     const auto Jp = prior_.J.middleCols(offsets_[k], 3);
     Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += Jp.transpose() * Jp;
     Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += Jp.transpose() * stored_residual(storage);
     for (std::size_t m = 0; m < ids_.size(); ++m) {
       if (int(m) == k || layout.pose_offset[ids_[m]] < 0) continue;
       const int tm = prior_.tangent_sizes[m];
-      Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, 3>>(W + slots_[m], tm, 3).noalias() +=
+      point_w_block<Eigen::Dynamic>(W + slots_[m], w_ld, tm).noalias() +=
           prior_.J.middleCols(offsets_[m], tm).transpose() * Jp;
     }
   }

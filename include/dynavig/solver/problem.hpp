@@ -15,6 +15,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <type_traits>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -39,6 +40,20 @@ struct ParameterBlock {
 };
 
 // Where each block's tangent lives in the linear system, filled by the solver before linearising.
+// Rows [0, T) from W of a point's W (column-major with leading dimension w_ld, solver.hpp) as a T x 3
+// matrix; rows: T when fixed. Eigen stores a 1 x 3 matrix row-major, so there w_ld is its inner stride.
+template <int T, typename Scalar>
+auto point_w_block(Scalar* W, int w_ld, int rows = T) {
+  using Plain = std::remove_const_t<Scalar>;
+  if constexpr (T == 1) {
+    using Block = std::conditional_t<std::is_const_v<Scalar>, const Eigen::Matrix<Plain, 1, 3>, Eigen::Matrix<Plain, 1, 3>>;
+    return Eigen::Map<Block, 0, Eigen::InnerStride<>>(W, Eigen::InnerStride<>(w_ld));
+  } else {
+    using Block = std::conditional_t<std::is_const_v<Scalar>, const Eigen::Matrix<Plain, T, 3>, Eigen::Matrix<Plain, T, 3>>;
+    return Eigen::Map<Block, 0, Eigen::OuterStride<>>(W, rows, 3, Eigen::OuterStride<>(w_ld));
+  }
+}
+
 struct SystemLayout {
   std::vector<int> pose_offset;  // per block: offset in the reduced system, -1 if constant or eliminated
   std::vector<int> point_index;  // per block: index among eliminated points, -1 otherwise
@@ -86,9 +101,10 @@ class ResidualGroupBase {
       }
     }
   }
-  // For residual l's eliminated block k: V += J_k^T J_k, gp += J_k^T r, W(slot of m) += J_m^T J_k.
+  // For residual l's eliminated block k: V += J_k^T J_k, gp += J_k^T r, W(slot of m) += J_m^T J_k, W
+  // column-major with leading dimension w_ld (the point's W, solver.hpp).
   virtual void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
-                         Scalar* W) const = 0;
+                         Scalar* W, int w_ld) const = 0;
   // Raw access for marginalisation: whitened, corrected residual and row-major Jacobian of block k.
   virtual const Scalar* residual(int l, const Scalar* storage) const = 0;
   virtual const Scalar* jacobian(int l, int k, const Scalar* storage) const = 0;
@@ -194,8 +210,8 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   }
 
   void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
-                 Scalar* W) const override {
-    add_point_impl(l, k, layout, storage, V, gp, W, std::make_integer_sequence<int, K>());
+                 Scalar* W, int w_ld) const override {
+    add_point_impl(l, k, layout, storage, V, gp, W, w_ld, std::make_integer_sequence<int, K>());
   }
 
   const Scalar* residual(int l, const Scalar* storage) const override {
@@ -342,12 +358,13 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 
   template <int... ms>
   void add_point_impl(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W,
-                      std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, storage, V, gp, W), 0) : 0)...};
+                      int w_ld, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, storage, V, gp, W, w_ld), 0) : 0)...};
   }
 
   template <int k>
-  void add_point_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W) const {
+  void add_point_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W,
+                     int w_ld) const {
     if constexpr (R::kTangentSizes[k] == 3) {
       const Scalar* base = storage + std::size_t(l) * kStride;
       Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
@@ -355,23 +372,23 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
       const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
       Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += JpT * JpT.transpose();
       Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += JpT * r;
-      add_couplings<k>(l, layout, base, JpT, W, std::make_integer_sequence<int, K>());
+      add_couplings<k>(l, layout, base, JpT, W, w_ld, std::make_integer_sequence<int, K>());
     }
   }
 
   template <int k, int... ms>
   void add_couplings(int l, const SystemLayout& layout, const Scalar* base, const Eigen::Matrix<Scalar, 3, M>& JpT,
-                     Scalar* W, std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(add_coupling<k, ms>(l, layout, base, JpT, W), 0)...};
+                     Scalar* W, int w_ld, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_coupling<k, ms>(l, layout, base, JpT, W, w_ld), 0)...};
   }
 
   template <int k, int m>
   void add_coupling(int l, const SystemLayout& layout, const Scalar* base, const Eigen::Matrix<Scalar, 3, M>& JpT,
-                    Scalar* W) const {
+                    Scalar* W, int w_ld) const {
     if (m == k || layout.pose_offset[blocks_[l][m]] < 0) return;
     constexpr int Tm = R::kTangentSizes[m];
     const Eigen::Matrix<Scalar, Tm, M> JmT = JacobianMap<m>(base + M + kJacobianOffset[m]).transpose();
-    Eigen::Map<Eigen::Matrix<Scalar, Tm, 3>>(W + slots_[l][m]).noalias() += JmT * JpT.transpose();
+    point_w_block<Tm>(W + slots_[l][m], w_ld).noalias() += JmT * JpT.transpose();
   }
 
   std::vector<R> residuals_;

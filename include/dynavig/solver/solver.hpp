@@ -286,14 +286,16 @@ class Solver {
   struct PointLink {
     int point;
     int position;  // index of this pose in the point's pose list
-    int slot;      // offset of this pose's W block (tangent x 3) in W_
   };
   // One pose of a point's pose list (point_entries_, begin at point_entry_begin_[p]).
   struct PointEntry {
     int offset;   // the pose's offset in the reduced system
     int tangent;  // its tangent size
-    int slot;     // offset of its W block in W_
+    int row;      // its first row in the point's W
     int rank;     // its index among the blocks coupled to points (coupled_offsets_)
+    int col;      // its first column in a packed row (the sizes of the ranks before it, summed)
+    int run_end;  // one past the last entry of its run: the following entries of consecutive ranks
+    std::size_t packed_row;  // where its own packed row begins in packed_
   };
 
   static constexpr int kChunk = 64;
@@ -373,7 +375,8 @@ class Solver {
         }
       }
     }
-    // Each point's poses, sorted by offset and unique, with the W slots of its residuals.
+    // Each point's poses, sorted by offset and unique, with the W slots of its residuals. A point's W is one
+    // column-major matrix, its poses' blocks (tangent x 3) stacked in pose order: rows = the tangents' sum.
     w_begin_.assign(points + 1, 0);
     point_entry_begin_.assign(points + 1, 0);
     point_entries_.clear();
@@ -385,12 +388,14 @@ class Solver {
       poses.erase(std::unique(poses.begin(), poses.end()), poses.end());
       w_begin_[p] = w_total;
       point_entry_begin_[p] = int(point_entries_.size());
+      int w_rows = 0;
       for (std::size_t a = 0; a < poses.size(); ++a) {
         const int t = problem.block(poses[a]).tangent;
-        pose_points_[poses[a]].push_back({p, int(a), w_total});
-        point_entries_.push_back({layout_.pose_offset[poses[a]], t, w_total, -1});
-        w_total += 3 * t;
+        pose_points_[poses[a]].push_back({p, int(a)});
+        point_entries_.push_back({layout_.pose_offset[poses[a]], t, w_rows, -1, -1, -1, 0});
+        w_rows += t;
       }
+      w_total += 3 * w_rows;
       for (const ResidualRef& ref : point_residuals_[p]) {
         auto& group = problem.group(ref.group);
         const int* ids = group.block_ids(ref.index);
@@ -400,7 +405,7 @@ class Solver {
           int slot = w_begin_[p];
           for (int b : poses) {
             if (b == ids[k]) break;
-            slot += 3 * problem.block(b).tangent;
+            slot += problem.block(b).tangent;
           }
           slots[k] = slot;
         }
@@ -411,15 +416,13 @@ class Solver {
     // The common tangent size of the blocks that points couple to (the only blocks the Schur kernels see),
     // 0 if they differ; other free blocks (e.g. a navigation state's speed-bias block) may have any size.
     uniform_tangent_ = -1;
-    max_coupled_tangent_ = 0;
     for (const PointEntry& entry : point_entries_) {
       uniform_tangent_ = uniform_tangent_ < 0 || uniform_tangent_ == entry.tangent ? entry.tangent : 0;
-      max_coupled_tangent_ = std::max(max_coupled_tangent_, entry.tangent);
     }
     // Blocks coupled to points, in offset order. The Schur pass accumulates their blocks of S in packed_, the
     // lower block triangle by row blocks: row block a is the t_a x (t_0 + ... + t_a) matrix of its blocks
-    // S_ac (c <= a), column-major, so each block is contiguous and the pass's working set is the coupled
-    // part of S only.
+    // S_ac (c <= a), row-major, so that the blocks of consecutive ranks lie side by side along its rows and
+    // the pass's working set is the coupled part of S only.
     std::vector<int> coupled_rank(std::size_t(nb), -1);  // per block
     for (int p = 0; p < points; ++p) {
       for (int b : point_poses_[std::size_t(p)]) coupled_rank[std::size_t(b)] = 0;
@@ -432,8 +435,11 @@ class Solver {
     }
     for (int p = 0; p < points; ++p) {
       const auto& poses = point_poses_[std::size_t(p)];
-      for (std::size_t a = 0; a < poses.size(); ++a) {
-        point_entries_[std::size_t(point_entry_begin_[p]) + a].rank = coupled_rank[std::size_t(poses[a])];
+      PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
+      const int count = int(poses.size());
+      for (int a = 0; a < count; ++a) entries[a].rank = coupled_rank[std::size_t(poses[std::size_t(a)])];
+      for (int a = count - 1; a >= 0; --a) {
+        entries[a].run_end = a + 1 < count && entries[a + 1].rank == entries[a].rank + 1 ? entries[a + 1].run_end : a + 1;
       }
     }
     const std::size_t num_coupled = coupled_offsets_.size();
@@ -446,6 +452,10 @@ class Solver {
       packed_row_begin_[r + 1] = packed_row_begin_[r] + std::size_t(coupled_sizes_[r]) * std::size_t(coupled_prefix_[r + 1]);
     }
     packed_.resize(packed_row_begin_[num_coupled]);  // every block the pass reads is copied in first
+    for (PointEntry& entry : point_entries_) {
+      entry.col = coupled_prefix_[std::size_t(entry.rank)];
+      entry.packed_row = packed_row_begin_[std::size_t(entry.rank)];
+    }
     row_work_.assign(pose_blocks_.size(), 0.0);
     for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
       row_work_[r] = 1.0 + double(pose_residuals_[pose_blocks_[r]].size());
@@ -613,11 +623,12 @@ class Solver {
       const auto ra = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), offsets[r]);
       const bool row_coupled = ra != coupled_offsets_.end() && *ra == offsets[r];
       for (int c : columns[r]) {
-        PatternBlock b{offsets[r], offsets[std::size_t(c)], sizes[r], sizes[std::size_t(c)], kNotPacked};
+        PatternBlock b{offsets[r], offsets[std::size_t(c)], sizes[r], sizes[std::size_t(c)], kNotPacked, 0};
         const auto rc = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), b.col);
         if (row_coupled && rc != coupled_offsets_.end() && *rc == b.col) {
-          b.packed = packed_row_begin_[std::size_t(ra - coupled_offsets_.begin())] +
-                     std::size_t(b.rows) * std::size_t(coupled_prefix_[std::size_t(rc - coupled_offsets_.begin())]);
+          const std::size_t rank = std::size_t(ra - coupled_offsets_.begin());
+          b.packed = packed_row_begin_[rank] + std::size_t(coupled_prefix_[std::size_t(rc - coupled_offsets_.begin())]);
+          b.packed_ld = coupled_prefix_[rank + 1];
         }
         pattern_.push_back(b);
       }
@@ -693,8 +704,9 @@ class Solver {
         std::fill(V, V + 9, Scalar(0));
         std::fill(gp, gp + 3, Scalar(0));
         std::fill(W_.begin() + w_begin_[p], W_.begin() + w_begin_[p + 1], Scalar(0));
+        const int w_ld = point_w_rows(p);
         for (const ResidualRef& ref : point_residuals_[p]) {
-          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, group_storage(ref.group), V, gp, W_.data());
+          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, group_storage(ref.group), V, gp, W_.data(), w_ld);
         }
       }
     });
@@ -713,8 +725,7 @@ class Solver {
   int n_pose() const { return layout_.reduced_size; }
 
   // Points out: (V + lambda D)^-1, then S and rhs by rows of pose blocks, with Y = W (V + lambda D)^-1 formed
-  // in the pass. The kernels run on fixed-size blocks for the tangent sizes of the project's blocks (1, 4, 6,
-  // 9), on runtime-size Eigen products otherwise (schur_point_row_dynamic).
+  // in the pass (schur_points).
   bool eliminate_points(Scalar lambda) {
     const int num_chunks = std::max(1, (num_points_ + kChunk - 1) / kChunk);
     point_ok_.assign(std::size_t(num_chunks), 1);
@@ -733,7 +744,7 @@ class Solver {
       if (!c) return false;
     }
 
-    // S and rhs in point order: each point's W blocks are contiguous, so the pass reads them as one stream.
+    // S and rhs in point order: each point's W is contiguous, so the pass reads W as one stream.
     // The rows of S are cut into one range per thread (of about equal work); a range owns its rows, and
     // every block S_ac still sums its points in increasing point order, whatever the cut: the result does
     // not depend on the thread count. The coupled blocks of a range's rows move into packed_ for the pass.
@@ -748,22 +759,23 @@ class Solver {
           // H + lambda D of the pattern's blocks in rows [lo, hi), into packed_ for the blocks the pass updates,
           // into S for the others; nothing reads S outside the pattern (reduced_system copies the pattern out).
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
-            Scalar* dst = b.packed != kNotPacked ? packed_.data() + b.packed : S_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
-            const std::size_t dst_ld = b.packed != kNotPacked ? std::size_t(b.rows) : std::size_t(ld);
-            for (int j = 0; j < b.cols; ++j) {
-              std::copy_n(H_.data() + b.row + std::size_t(b.col + j) * std::size_t(ld), b.rows, dst + std::size_t(j) * dst_ld);
+            const Scalar* src = H_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
+            if (b.packed != kNotPacked) {
+              copy_block(src, 1, ld, b.rows, b.cols, packed_.data() + b.packed, b.packed_ld, 1);
+            } else {
+              copy_block(src, 1, ld, b.rows, b.cols, S_.data() + b.row + std::size_t(b.col) * std::size_t(ld), 1, ld);
             }
             if (b.row == b.col) {
-              for (int i = 0; i < b.rows; ++i) dst[std::size_t(i) * (dst_ld + 1)] += lambda * diag_pose_(b.row + i);
+              Scalar* dst = b.packed != kNotPacked ? packed_.data() + b.packed : S_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
+              const std::size_t step = b.packed != kNotPacked ? std::size_t(b.packed_ld) + 1 : std::size_t(ld) + 1;
+              for (int i = 0; i < b.rows; ++i) dst[std::size_t(i) * step] += lambda * diag_pose_(b.row + i);
             }
           });
           schur_points(lo, hi);
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
             if (b.packed == kNotPacked) return;
-            for (int j = 0; j < b.cols; ++j) {
-              std::copy_n(packed_.data() + b.packed + std::size_t(j) * std::size_t(b.rows), b.rows,
-                          S_.data() + b.row + std::size_t(b.col + j) * std::size_t(ld));
-            }
+            copy_block(packed_.data() + b.packed, b.packed_ld, 1, b.rows, b.cols,
+                       S_.data() + b.row + std::size_t(b.col) * std::size_t(ld), 1, ld);
           });
         } else {
           // S = H + lambda D on the lower triangle of rows [lo, hi), one contiguous segment per column.
@@ -843,25 +855,20 @@ class Solver {
     }
   }
 
-  // The Schur pass over every point for the rows [lo, hi) of S, into packed_. A uniform tangent (6: SE(3)
-  // poses, 9: BAL cameras) fixes every block size at compile time; otherwise each block's row size picks a
-  // kernel, and its column size a kernel for each pair. In double, on x86 CPUs with AVX2 (checked at run
-  // time; the binary stays portable), each row kernel is compiled for AVX2 with a 4-wide block kernel: the
-  // same operations in the same order, no FMA, so the result is bit-identical to the SSE2 path. With
-  // AVX-512F, rows of 4 and 6 (poses) take the 8-wide kernel, bit-identical too (schur_point_row_avx512).
+  // The Schur pass over every point for the rows [lo, hi) of S, into packed_. For each of a point's poses a
+  // (a row block of R rows) it forms Y_a = W_a (V + lambda D)^-1, adds Y_a g_p to rhs_a and subtracts Y_a W_c^T
+  // from S_ac for the point's poses c <= a. Poses of consecutive ranks form a run: their blocks of S_a. lie
+  // side by side in the row-major packed row, and their rows of W one after the other in the point's W
+  // (build_structure), so a run is one R x len update S(i, j) -= (y_i0 w_j0 + y_i1 w_j1) + y_i2 w_j2 in vectors
+  // along the row, whatever the sizes of its blocks (an object point's 10 camera poses: one run of 60 columns).
+  // In double, on x86 CPUs with AVX2 or AVX-512F (checked at run time; the binary stays portable), the rows
+  // take 4- or 8-wide kernels: per entry the same operations in the same order, no FMA, so the result is
+  // bit-identical to the portable path's. The diagonal block is updated whole (S is read through its lower
+  // triangle only).
   void schur_points(int lo, int hi) {
-    switch (uniform_tangent_) {
-      case 6: schur_points_sized<6>(lo, hi); return;
-      case 9: schur_points_sized<9>(lo, hi); return;
-      default: schur_points_sized<Eigen::Dynamic>(lo, hi); return;
-    }
-  }
-  template <int T>
-  void schur_points_sized(int lo, int hi) {
     int simd = 0;
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
     if constexpr (std::is_same_v<Scalar, double>) simd = detail::simd_level();
-    if (max_coupled_tangent_ > 9) simd = std::min(simd, int(detail::kSimdAvx2));
 #endif
     for (int p = 0; p < num_points_; ++p) {
       const PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
@@ -870,154 +877,124 @@ class Solver {
         const int offset = entries[a].offset;
         if (offset < lo) continue;
         if (offset >= hi) break;
-        if constexpr (T != Eigen::Dynamic) {
-          schur_point_row<T, T>(simd, p, entries, a);
-        } else {
-          switch (entries[a].tangent) {
-            case 1: schur_point_row<1, T>(simd, p, entries, a); break;
-            case 4: schur_point_row<4, T>(simd, p, entries, a); break;
-            case 6: schur_point_row<6, T>(simd, p, entries, a); break;
-            case 9: schur_point_row<9, T>(simd, p, entries, a); break;
-            default: schur_point_row_dynamic(p, entries, a); break;
-          }
+        switch (entries[a].tangent) {  // fixed row counts for the project's blocks
+          case 1: schur_point_row<1>(simd, p, entries, a); break;
+          case 4: schur_point_row<4>(simd, p, entries, a); break;
+          case 6: schur_point_row<6>(simd, p, entries, a); break;
+          case 9: schur_point_row<9>(simd, p, entries, a); break;
+          default: schur_point_row<Eigen::Dynamic>(0, p, entries, a); break;
         }
       }
     }
   }
-  // One function per row size and kernel (each its own inlining budget: in one function, GCC stopped
-  // inlining the kernels).
-  template <int R, int T>
-  EIGEN_ALWAYS_INLINE void schur_point_row(int simd, int p, const PointEntry* entries, int a) {
+
+  // What the pass reads of point p for its row block a.
+  struct SchurRowInput {
+    const Scalar* W;     // the point's W (column-major)
+    int w_ld;            // its rows
+    const Scalar* Vinv;  // (V + lambda D)^-1, column-major
+    const Scalar* gp;
+    Scalar* rhs;         // rhs_a
+    Scalar* row;         // the packed row of a (row-major)
+    int ld;              // its leading dimension
+  };
+  SchurRowInput schur_row_input(int p, const PointEntry& ea) {
+    return {W_.data() + w_begin_[p], point_w_rows(p), Vinv_.data() + 9 * std::size_t(p), g_points_.data() + 3 * std::size_t(p),
+            rhs_.data() + ea.offset, packed_.data() + ea.packed_row, ea.col + ea.tangent};
+  }
+
+  // Point p's contributions to row block a: R rows, or entries[a].tangent when Eigen::Dynamic (no such block
+  // in the project; portable only, its Y on the heap).
+  template <int R>
+  void schur_point_row(int simd, int p, const PointEntry* entries, int a) {
+    const SchurRowInput in = schur_row_input(p, entries[a]);
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-    if constexpr (std::is_same_v<Scalar, double>) {
-      if constexpr (R == 4 || R == 6) {
-        if (simd >= detail::kSimdAvx512) return schur_point_row_avx512<R, T>(p, entries, a);
-      }
-      if (simd >= detail::kSimdAvx2) return schur_point_row_avx2<R, T>(p, entries, a);
+    if constexpr (std::is_same_v<Scalar, double> && R != Eigen::Dynamic) {
+      if (simd >= detail::kSimdAvx512) return schur_point_row_avx512<R>(in, entries, a);
+      if (simd >= detail::kSimdAvx2) return schur_point_row_avx2<R>(in, entries, a);
     }
 #endif
     (void)simd;
-    schur_point_row_portable<R, T>(p, entries, a);
+    schur_point_row_body<R, false>(in, entries, a);
   }
-  template <int R, int T>
-  void schur_point_row_portable(int p, const PointEntry* entries, int a) { schur_point_row_body<R, T, false>(p, entries, a); }
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-  template <int R, int T>
-  __attribute__((target("avx2"))) void schur_point_row_avx2(int p, const PointEntry* entries, int a) {
-    schur_point_row_body<R, T, true>(p, entries, a);
-  }
-#endif
 
-  // Point p's contributions to row block a (R rows): rhs_a += Y_a g_p and S_ac -= Y_a W_c^T for c <= a. T:
-  // every column block's size (a uniform tangent), or Eigen::Dynamic (read per block). kWide: the AVX2 block
-  // kernel (double only) instead of the Eigen column kernel; both compute (y0 w0 + y1 w1) + y2 w2 per entry
-  // and subtract it.
-  template <int R, int T, bool kWide>
-  EIGEN_ALWAYS_INLINE void schur_point_row_body(int p, const PointEntry* entries, int a) {
+  // Y_a, rhs_a and the runs in plain code: portable, or compiled for AVX2 (kWide: its 4-wide run kernel). AVX2
+  // has no FMA, so the compiler cannot contract anything there.
+  template <int R, bool kWide>
+  EIGEN_ALWAYS_INLINE void schur_point_row_body(const SchurRowInput& in, const PointEntry* entries, int a) {
     const PointEntry& ea = entries[a];
-    // Y_a = W_a (V + lambda D)^-1 and rhs_a += Y_a g_p as plain loops (column-major; Eigen's product of the
-    // same order was left a call inside the AVX2 function, 5 % of a WindowFile solve).
-    const Scalar* Wa = W_.data() + ea.slot;
-    const Scalar* Vinv = Vinv_.data() + 9 * std::size_t(p);
-    const Scalar* gp = g_points_.data() + 3 * std::size_t(p);
-    alignas(32) Scalar Ya[3 * R];
+    const int rows = R != Eigen::Dynamic ? R : ea.tangent;
+    std::conditional_t<R != Eigen::Dynamic, std::array<Scalar, 3 * std::max(R, 1)>, std::vector<Scalar>> Y;
+    if constexpr (R == Eigen::Dynamic) Y.resize(3 * std::size_t(rows));
+    const Scalar* Wa = in.W + ea.row;
     for (int k = 0; k < 3; ++k) {
-      for (int i = 0; i < R; ++i) Ya[i + R * k] = (Wa[i] * Vinv[3 * k] + Wa[R + i] * Vinv[3 * k + 1]) + Wa[2 * R + i] * Vinv[3 * k + 2];
+      const Scalar v0 = in.Vinv[3 * k], v1 = in.Vinv[3 * k + 1], v2 = in.Vinv[3 * k + 2];
+      for (int i = 0; i < rows; ++i) Y[std::size_t(i + rows * k)] = (Wa[i] * v0 + Wa[in.w_ld + i] * v1) + Wa[2 * in.w_ld + i] * v2;
     }
-    Scalar* rhs = rhs_.data() + ea.offset;
-    for (int i = 0; i < R; ++i) rhs[i] += (Ya[i] * gp[0] + Ya[R + i] * gp[1]) + Ya[2 * R + i] * gp[2];
-    Scalar* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
-    for (int c = 0; c < a; ++c) {
-      const PointEntry& ec = entries[c];
-      Scalar* block = row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]);
-      const Scalar* Wc = W_.data() + ec.slot;
-      if constexpr (T != Eigen::Dynamic) {
-        block_update<R, T, false, kWide>(block, Ya, Wc);
-      } else {
-        switch (ec.tangent) {
-          case 1: block_update<R, 1, false, kWide>(block, Ya, Wc); break;
-          case 4: block_update<R, 4, false, kWide>(block, Ya, Wc); break;
-          case 6: block_update<R, 6, false, kWide>(block, Ya, Wc); break;
-          case 9: block_update<R, 9, false, kWide>(block, Ya, Wc); break;
-          default: schur_block_update(R, ec.tangent, false, block, Ya, Wc); break;
-        }
+    for (int i = 0; i < rows; ++i) {
+      in.rhs[i] += (Y[std::size_t(i)] * in.gp[0] + Y[std::size_t(rows + i)] * in.gp[1]) + Y[std::size_t(2 * rows + i)] * in.gp[2];
+    }
+    for (int c = 0; c <= a;) {
+      const int end = std::min(entries[c].run_end, a + 1);
+      const int len = entries[end - 1].col + entries[end - 1].tangent - entries[c].col;
+      Scalar* S = in.row + entries[c].col;
+      const Scalar* W = in.W + entries[c].row;
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+      if constexpr (kWide) {
+        schur_run_avx2(rows, S, in.ld, Y.data(), W, in.w_ld, len);
+        c = end;
+        continue;
       }
-    }
-    block_update<R, R, true, kWide>(row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ea.rank)]), Ya, Wa);
-  }
-
-  // The same for a row block of a size without a fixed kernel.
-  void schur_point_row_dynamic(int p, const PointEntry* entries, int a) {
-    const PointEntry& ea = entries[a];
-    const int r = ea.tangent;
-    const Eigen::Matrix<Scalar, Eigen::Dynamic, 3> Ya =
-        Eigen::Map<const Eigen::Matrix<Scalar, Eigen::Dynamic, 3>>(W_.data() + ea.slot, r, 3) *
-        Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p));
-    VectorX::Map(rhs_.data() + ea.offset, r).noalias() += Ya * Eigen::Map<const Vector3>(g_points_.data() + 3 * std::size_t(p));
-    Scalar* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
-    for (int c = 0; c <= a; ++c) {
-      const PointEntry& ec = entries[c];
-      schur_block_update(r, ec.tangent, c == a, row + std::size_t(r) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]),
-                         Ya.data(), W_.data() + ec.slot);
-    }
-  }
-
-  template <int R, int C, bool kLower, bool kWide>
-  EIGEN_ALWAYS_INLINE static void block_update(Scalar* block, const Scalar* Y, const Scalar* W) {
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-    if constexpr (kWide) {
-      schur_block_update_avx2<R, C, kLower>(block, Y, W);
-      return;
-    }
 #endif
-    schur_block_update<R, C, kLower>(block, Y, W);
+      for (int i = 0; i < rows; ++i) {
+        const Scalar y0 = Y[std::size_t(i)], y1 = Y[std::size_t(rows + i)], y2 = Y[std::size_t(2 * rows + i)];
+        Scalar* s = S + std::size_t(i) * std::size_t(in.ld);
+        for (int j = 0; j < len; ++j) s[j] -= (y0 * W[j] + y1 * W[in.w_ld + j]) + y2 * W[2 * in.w_ld + j];
+      }
+      c = end;
+    }
   }
 
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-  // schur_block_update on 4-wide AVX2 vectors (GCC vector extensions; the compiler does not vectorise the
-  // scalar loop well inside the pass). Per column j: rows in chunks of 4, then a pair, then a scalar row. kLower
-  // (diagonal blocks) skips the chunks and rows wholly above row j; a chunk that straddles it also
-  // updates entries of the upper part, which is never read (see schur_block_update).
+  template <int R>
+  __attribute__((target("avx2"))) void schur_point_row_avx2(const SchurRowInput& in, const PointEntry* entries, int a) {
+    schur_point_row_body<R, true>(in, entries, a);
+  }
+
+  // A run on 4-wide AVX2 vectors (GCC vector extensions): chunks of 4 columns, W's three columns loaded once
+  // per chunk for all rows, then a pair, then one column.
   using Packet4 = double __attribute__((vector_size(32)));
-  template <int R, int C, bool kLower, int J = 0>
-  __attribute__((target("avx2"))) static inline void schur_block_update_avx2(double* block, const double* Y, const double* W) {
-    if constexpr (J < C) {
-      const double w0 = W[J], w1 = W[C + J], w2 = W[2 * C + J];
-      double* column = block + J * R;
-      constexpr int kChunks = R / 4;
-      for (int c = 0; c < kChunks; ++c) {
-        if (kLower && 4 * c + 4 <= J) continue;
-        Packet4 y0, y1, y2, s;
-        __builtin_memcpy(&y0, Y + 4 * c, sizeof(Packet4));
-        __builtin_memcpy(&y1, Y + R + 4 * c, sizeof(Packet4));
-        __builtin_memcpy(&y2, Y + 2 * R + 4 * c, sizeof(Packet4));
-        __builtin_memcpy(&s, column + 4 * c, sizeof(Packet4));
-        s -= (y0 * w0 + y1 * w1) + y2 * w2;
-        __builtin_memcpy(column + 4 * c, &s, sizeof(Packet4));
-      }
-      constexpr int kPair = 4 * kChunks;  // rows kPair, kPair + 1 as one 2-wide vector when both exist
-      if constexpr (R - kPair >= 2) {
-        if (!kLower || kPair + 2 > J) {
-          using Packet2 = double __attribute__((vector_size(16)));
-          Packet2 y0, y1, y2, s;
-          __builtin_memcpy(&y0, Y + kPair, sizeof(Packet2));
-          __builtin_memcpy(&y1, Y + R + kPair, sizeof(Packet2));
-          __builtin_memcpy(&y2, Y + 2 * R + kPair, sizeof(Packet2));
-          __builtin_memcpy(&s, column + kPair, sizeof(Packet2));
-          s -= (y0 * w0 + y1 * w1) + y2 * w2;
-          __builtin_memcpy(column + kPair, &s, sizeof(Packet2));
-        }
-      }
-      for (int i = R - kPair >= 2 ? kPair + 2 : kPair; i < R; ++i) {
-        if (kLower && i < J) continue;
-        column[i] -= (Y[i] * w0 + Y[R + i] * w1) + Y[2 * R + i] * w2;
-      }
-      schur_block_update_avx2<R, C, kLower, J + 1>(block, Y, W);
+  using Packet2 = double __attribute__((vector_size(16)));
+  template <typename P>
+  __attribute__((target("avx2"))) static inline void schur_run_chunk(int rows, double* S, int ld, const double* Y,
+                                                                     const double* W, int w_ld, int j) {
+    P w0, w1, w2;
+    __builtin_memcpy(&w0, W + j, sizeof(P));
+    __builtin_memcpy(&w1, W + w_ld + j, sizeof(P));
+    __builtin_memcpy(&w2, W + 2 * w_ld + j, sizeof(P));
+    for (int i = 0; i < rows; ++i) {
+      double* s = S + std::size_t(i) * std::size_t(ld) + j;
+      P v;
+      __builtin_memcpy(&v, s, sizeof(P));
+      v -= (Y[i] * w0 + Y[rows + i] * w1) + Y[2 * rows + i] * w2;
+      __builtin_memcpy(s, &v, sizeof(P));
     }
   }
-#endif
+  __attribute__((target("avx2"))) static inline void schur_run_avx2(int rows, double* S, int ld, const double* Y,
+                                                                    const double* W, int w_ld, int len) {
+    int j = 0;
+    for (; j + 4 <= len; j += 4) schur_run_chunk<Packet4>(rows, S, ld, Y, W, w_ld, j);
+    if (j + 2 <= len) {
+      schur_run_chunk<Packet2>(rows, S, ld, Y, W, w_ld, j);
+      j += 2;
+    }
+    if (j < len) {
+      for (int i = 0; i < rows; ++i) {
+        S[std::size_t(i) * std::size_t(ld) + j] -= (Y[i] * W[j] + Y[rows + i] * W[w_ld + j]) + Y[2 * rows + i] * W[2 * w_ld + j];
+      }
+    }
+  }
 
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
 // GCC 12's AVX-512 header fills unused lanes from a self-initialised value, which its warnings flag in every
 // intrinsic inlined here (GCC bug 105593).
 #if defined(__GNUC__) && !defined(__clang__)
@@ -1025,133 +1002,88 @@ class Solver {
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-  // The row kernel on 8-wide AVX-512 vectors for the row blocks of 4 and 6 (camera and object poses): a
-  // block's columns are taken two at a time as one run of memory, 8 or 12 entries (a vector, or a vector and
-  // the low half of one), with Y's rows and W's two columns spread over the lanes to match. The AVX2 kernel
-  // needs twice the vectors for the same entries. No masked loads or stores in the pass: a masked 8-wide store
-  // of a 6-row column held up every following load within its 64 bytes, masked lanes too (the pass ran 4
-  // times slower, bench/RESULTS.md). Per entry the operations and their order are the portable path's; the
-  // multiplies, adds and subtracts carry an explicit round-to-nearest (the default mode) so that the compiler,
-  // which may contract plain vector arithmetic into AVX-512F's FMA, cannot: a fused sum differs in the last
-  // bit.
+  // The row on 8-wide AVX-512 vectors. Y_a by columns, rows in the lanes (masked loads of W: the pass does
+  // not write W, so they hold nothing up), each entry then spread over a vector of its own once per row
+  // block; a run in chunks of 8 columns, then one of 4, 2 and 1 as its length needs, each loaded zero-extended
+  // into a full vector (no masked loads or stores of S: a masked store holds up every later load within its
+  // 64 bytes, masked lanes too; an earlier pass ran 4 times slower for it, bench/RESULTS.md). The multiplies,
+  // adds and subtracts carry an explicit round-to-nearest (the default mode) so that the compiler, which may
+  // contract plain vector arithmetic into AVX-512F's FMA, cannot: a fused sum differs in the last bit.
   static constexpr int kRoundNearest = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
-  __attribute__((target("avx512f"))) static inline __m512d mul8(__m512d x, __m512d y) {
-    return _mm512_mul_round_pd(x, y, kRoundNearest);
+  // (a0 b0 + a1 b1) + a2 b2, the portable path's order.
+  __attribute__((target("avx512f"))) static inline __m512d sum3(__m512d a0, __m512d b0, __m512d a1, __m512d b1,
+                                                               __m512d a2, __m512d b2) {
+    return _mm512_add_round_pd(_mm512_add_round_pd(_mm512_mul_round_pd(a0, b0, kRoundNearest),
+                                                   _mm512_mul_round_pd(a1, b1, kRoundNearest), kRoundNearest),
+                               _mm512_mul_round_pd(a2, b2, kRoundNearest), kRoundNearest);
   }
-  __attribute__((target("avx512f"))) static inline __m512d add8(__m512d x, __m512d y) {
-    return _mm512_add_round_pd(x, y, kRoundNearest);
+  template <int kWidth>
+  __attribute__((target("avx512f"))) static inline __m512d load_chunk(const double* x) {
+    if constexpr (kWidth == 8) return _mm512_loadu_pd(x);
+    if constexpr (kWidth == 4) return _mm512_zextpd256_pd512(_mm256_loadu_pd(x));
+    if constexpr (kWidth == 2) return _mm512_zextpd128_pd512(_mm_loadu_pd(x));
+    if constexpr (kWidth == 1) return _mm512_zextpd128_pd512(_mm_load_sd(x));
   }
-  __attribute__((target("avx512f"))) static inline __m512d sub8(__m512d x, __m512d y) {
-    return _mm512_sub_round_pd(x, y, kRoundNearest);
+  template <int kWidth>
+  __attribute__((target("avx512f"))) static inline void store_chunk(double* x, __m512d v) {
+    if constexpr (kWidth == 8) _mm512_storeu_pd(x, v);
+    if constexpr (kWidth == 4) _mm256_storeu_pd(x, _mm512_castpd512_pd256(v));
+    if constexpr (kWidth == 2) _mm_storeu_pd(x, _mm512_castpd512_pd128(v));
+    if constexpr (kWidth == 1) _mm_store_sd(x, _mm512_castpd512_pd128(v));
   }
-  // (a0 b0 + a1 b1) + a2 b2, the portable kernels' order.
-  __attribute__((target("avx512f"))) static inline __m512d sum3(const __m512d* a, const __m512d* b) {
-    return add8(add8(mul8(a[0], b[0]), mul8(a[1], b[1])), mul8(a[2], b[2]));
+  // The R rows of one chunk at column j; y: each row's three entries of Y, spread.
+  template <int R, int kWidth>
+  __attribute__((target("avx512f"))) static inline void schur_chunk_avx512(const __m512d* y, double* S, int ld,
+                                                                          const double* W, int w_ld, int j) {
+    const __m512d w0 = load_chunk<kWidth>(W + j), w1 = load_chunk<kWidth>(W + w_ld + j),
+                  w2 = load_chunk<kWidth>(W + 2 * w_ld + j);
+    for (int i = 0; i < R; ++i) {
+      double* s = S + std::size_t(i) * std::size_t(ld) + j;
+      const __m512d sum = sum3(y[3 * i], w0, y[3 * i + 1], w1, y[3 * i + 2], w2);
+      store_chunk<kWidth>(s, _mm512_sub_round_pd(load_chunk<kWidth>(s), sum, kRoundNearest));
+    }
   }
-  // s - ((y0 w0 + y1 w1) + y2 w2), the portable kernel's per-entry arithmetic.
-  __attribute__((target("avx512f"))) static inline __m512d minus_update(__m512d s, const __m512d* y, const __m512d* w) {
-    return sub8(s, sum3(y, w));
-  }
-  static constexpr __mmask8 lanes_below(int n) { return __mmask8(n >= 8 ? 0xffu : (1u << n) - 1u); }
-  __attribute__((target("avx512f"))) static inline __m512d load_low4(const double* x) {
-    return _mm512_zextpd256_pd512(_mm256_loadu_pd(x));
-  }
-  __attribute__((target("avx512f"))) static inline void store_low4(double* x, __m512d v) {
-    _mm256_storeu_pd(x, _mm512_castpd512_pd256(v));
-  }
-
-  // Y_a (R x 3) spread over the lanes of the runs the kernel updates, per column k of Y: pair, a column pair's
-  // first 8 entries (rows 0..R-1 of the first column, then rows 0..7-R of the second); rest, R = 6: the
-  // pair's last 4 (rows 2..5 of the second column); single, a last odd column's rows 0..3 (lanes 0..3);
-  // single_rest, R = 6: its rows 4, 5 (lanes 0, 1).
-  struct SpreadY {
-    __m512d pair[3], rest[3], single[3], single_rest[3];
-  };
-  // block (R x cols, column-major) -= Y W^T for R = 4 or 6; W cols x 3, column-major.
   template <int R>
-  __attribute__((target("avx512f"))) EIGEN_ALWAYS_INLINE static void schur_columns_avx512(int cols, double* block,
-                                                                                          const SpreadY& y,
-                                                                                          const double* W) {
-    // Column k of W (one entry per column of the block) in the lanes of one vector, its first 8 entries: all
-    // that the pairs read, as cols <= 9 (schur_points_sized). A pair's lanes are picked from it by one permute
-    // per k. (W_ is not written in the pass, so its masked loads hold nothing up.)
-    __m512d w_columns[3];
-    for (int k = 0; k < 3; ++k) w_columns[k] = _mm512_maskz_loadu_pd(lanes_below(cols), W + k * cols);
-    const __m512i pair_lanes = R == 6 ? _mm512_setr_epi64(0, 0, 0, 0, 0, 0, 1, 1) : _mm512_setr_epi64(0, 0, 0, 0, 1, 1, 1, 1);
-    int j = 0;
-    for (; j + 1 < cols; j += 2) {
-      double* run = block + std::size_t(j) * R;
-      const __m512i lanes = _mm512_add_epi64(pair_lanes, _mm512_set1_epi64(j));
-      __m512d w[3];
-      for (int k = 0; k < 3; ++k) w[k] = _mm512_permutexvar_pd(lanes, w_columns[k]);
-      _mm512_storeu_pd(run, minus_update(_mm512_loadu_pd(run), y.pair, w));
-      if constexpr (R == 6) {  // rows 2..5 of the second column
-        for (int k = 0; k < 3; ++k) w[k] = _mm512_set1_pd(W[k * cols + j + 1]);
-        store_low4(run + 8, minus_update(load_low4(run + 8), y.rest, w));
+  __attribute__((target("avx512f"))) void schur_point_row_avx512(const SchurRowInput& in, const PointEntry* entries, int a) {
+    constexpr int kVectors = (R + 7) / 8;
+    alignas(64) double Y[3][8 * kVectors];  // Y_a by columns
+    alignas(64) double update[8 * kVectors];
+    const double* Wa = in.W + entries[a].row;
+    const __m512d g0 = _mm512_set1_pd(in.gp[0]), g1 = _mm512_set1_pd(in.gp[1]), g2 = _mm512_set1_pd(in.gp[2]);
+    for (int v = 0; v < kVectors; ++v) {
+      const __mmask8 lanes = __mmask8(R - 8 * v >= 8 ? 0xffu : (1u << (R - 8 * v)) - 1u);
+      const __m512d w0 = _mm512_maskz_loadu_pd(lanes, Wa + 8 * v), w1 = _mm512_maskz_loadu_pd(lanes, Wa + in.w_ld + 8 * v),
+                    w2 = _mm512_maskz_loadu_pd(lanes, Wa + 2 * in.w_ld + 8 * v);
+      __m512d y[3];
+      for (int k = 0; k < 3; ++k) {
+        y[k] = sum3(w0, _mm512_set1_pd(in.Vinv[3 * k]), w1, _mm512_set1_pd(in.Vinv[3 * k + 1]), w2,
+                    _mm512_set1_pd(in.Vinv[3 * k + 2]));
+        _mm512_store_pd(Y[k] + 8 * v, y[k]);
       }
+      _mm512_store_pd(update + 8 * v, sum3(y[0], g0, y[1], g1, y[2], g2));
     }
-    if (j < cols) {  // a last single column: rows 0..3, then (R = 6) rows 4, 5
-      double* column = block + std::size_t(j) * R;
-      __m512d w[3];
-      for (int k = 0; k < 3; ++k) w[k] = _mm512_set1_pd(W[k * cols + j]);
-      store_low4(column, minus_update(load_low4(column), y.single, w));
-      if constexpr (R == 6) {
-        const __m512d s = _mm512_zextpd128_pd512(_mm_loadu_pd(column + 4));
-        _mm_storeu_pd(column + 4, _mm512_castpd512_pd128(minus_update(s, y.single_rest, w)));
+    for (int i = 0; i < R; ++i) in.rhs[i] += update[i];
+    __m512d y[3 * R];
+    for (int i = 0; i < R; ++i) {
+      for (int k = 0; k < 3; ++k) y[3 * i + k] = _mm512_set1_pd(Y[k][i]);
+    }
+    for (int c = 0; c <= a;) {
+      const int end = std::min(entries[c].run_end, a + 1);
+      const int len = entries[end - 1].col + entries[end - 1].tangent - entries[c].col;
+      double* S = in.row + entries[c].col;
+      const double* W = in.W + entries[c].row;
+      int j = 0;
+      for (; j + 8 <= len; j += 8) schur_chunk_avx512<R, 8>(y, S, in.ld, W, in.w_ld, j);
+      if (j + 4 <= len) {
+        schur_chunk_avx512<R, 4>(y, S, in.ld, W, in.w_ld, j);
+        j += 4;
       }
-    }
-  }
-  // schur_point_row_body on these kernels (R = 4 or 6). The diagonal block is updated whole: S is read
-  // through its lower triangle only.
-  template <int R, int T>
-  __attribute__((target("avx512f"))) void schur_point_row_avx512(int p, const PointEntry* entries, int a) {
-    static_assert(R == 4 || R == 6, "kernels for 4 and 6 rows");
-    constexpr __mmask8 kRows = lanes_below(R);
-    const PointEntry& ea = entries[a];
-    const double* Wa = W_.data() + ea.slot;
-    const double* Vinv = Vinv_.data() + 9 * std::size_t(p);
-    const double* gp = g_points_.data() + 3 * std::size_t(p);
-    // Y_a = W_a (V + lambda D)^-1 by columns, rows in lanes 0..R-1 (W_ is not written in the pass, so its
-    // masked loads hold nothing up).
-    const __m512d wa[3] = {_mm512_maskz_loadu_pd(kRows, Wa), _mm512_maskz_loadu_pd(kRows, Wa + R),
-                           _mm512_maskz_loadu_pd(kRows, Wa + 2 * R)};
-    __m512d y[3];
-    for (int k = 0; k < 3; ++k) {
-      const __m512d v[3] = {_mm512_set1_pd(Vinv[3 * k]), _mm512_set1_pd(Vinv[3 * k + 1]), _mm512_set1_pd(Vinv[3 * k + 2])};
-      y[k] = sum3(wa, v);
-    }
-    const __m512i pair_index = R == 6 ? _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 0, 1) : _mm512_setr_epi64(0, 1, 2, 3, 0, 1, 2, 3);
-    const __m512i rest_index = _mm512_setr_epi64(2, 3, 4, 5, 2, 3, 4, 5);
-    const __m512i single_rest_index = _mm512_setr_epi64(4, 5, 4, 5, 4, 5, 4, 5);
-    SpreadY spread;
-    for (int k = 0; k < 3; ++k) {
-      spread.pair[k] = _mm512_permutexvar_pd(pair_index, y[k]);
-      spread.rest[k] = _mm512_permutexvar_pd(rest_index, y[k]);
-      spread.single[k] = y[k];
-      spread.single_rest[k] = _mm512_permutexvar_pd(single_rest_index, y[k]);
-    }
-    // rhs_a += Y_a g_p: rows 0..3, then (R = 6) rows 4, 5
-    const __m512d g[3] = {_mm512_set1_pd(gp[0]), _mm512_set1_pd(gp[1]), _mm512_set1_pd(gp[2])};
-    const __m512d rhs_update = sum3(y, g);
-    double* rhs = rhs_.data() + ea.offset;
-    store_low4(rhs, add8(load_low4(rhs), rhs_update));
-    if constexpr (R == 6) {
-      const __m512d high = _mm512_zextpd128_pd512(_mm_loadu_pd(rhs + 4));
-      _mm_storeu_pd(rhs + 4, _mm512_castpd512_pd128(add8(high, _mm512_permutexvar_pd(single_rest_index, rhs_update))));
-    }
-    double* row = packed_.data() + packed_row_begin_[std::size_t(ea.rank)];
-    for (int c = 0; c <= a; ++c) {
-      const PointEntry& ec = entries[c];
-      double* block = row + std::size_t(R) * std::size_t(coupled_prefix_[std::size_t(ec.rank)]);
-      const double* Wc = W_.data() + ec.slot;
-      const int cols = T != Eigen::Dynamic ? T : ec.tangent;
-      switch (cols) {  // constant column counts unroll the kernel
-        case 1: schur_columns_avx512<R>(1, block, spread, Wc); break;
-        case 4: schur_columns_avx512<R>(4, block, spread, Wc); break;
-        case 6: schur_columns_avx512<R>(6, block, spread, Wc); break;
-        case 9: schur_columns_avx512<R>(9, block, spread, Wc); break;
-        default: schur_columns_avx512<R>(cols, block, spread, Wc); break;
+      if (j + 2 <= len) {
+        schur_chunk_avx512<R, 2>(y, S, in.ld, W, in.w_ld, j);
+        j += 2;
       }
+      if (j < len) schur_chunk_avx512<R, 1>(y, S, in.ld, W, in.w_ld, j);
+      c = end;
     }
   }
 #if defined(__GNUC__) && !defined(__clang__)
@@ -1159,32 +1091,8 @@ class Solver {
 #endif
 #endif
 
-  // block -= Y W^T for a contiguous column-major R x C block and column-major Y (R x 3), W (C x 3), column by
-  // column with W's three coefficients of the column held in locals: as one Eigen lazyProduct every store
-  // into the block may alias W, so each row packet reloaded and re-broadcast them (14 instructions per packet
-  // on SSE2 in the disassembly; a plain product goes to Eigen's GEMM, whose packing costs more than the
-  // product). Lower: rows j..R-1 of column j only, for diagonal blocks (S is read through its lower
-  // triangle; the upper part of its diagonal blocks is left stale).
-  template <int R, int C, bool kLower, int J = 0>
-  static void schur_block_update(Scalar* block, const Scalar* Y, const Scalar* W) {
-    if constexpr (J < C) {
-      constexpr int first = kLower ? J : 0;
-      using Column = Eigen::Matrix<Scalar, R - first, 1>;
-      const Scalar w0 = W[J], w1 = W[C + J], w2 = W[2 * C + J];
-      Eigen::Map<Column>(block + J * R + first) -= Eigen::Map<const Column>(Y + first) * w0 +
-                                                   Eigen::Map<const Column>(Y + R + first) * w1 +
-                                                   Eigen::Map<const Column>(Y + 2 * R + first) * w2;
-      schur_block_update<R, C, kLower, J + 1>(block, Y, W);
-    }
-  }
-  // The same arithmetic for sizes known at run time only.
-  static void schur_block_update(int rows, int cols, bool lower, Scalar* block, const Scalar* Y, const Scalar* W) {
-    for (int j = 0; j < cols; ++j) {
-      const Scalar w0 = W[j], w1 = W[cols + j], w2 = W[2 * cols + j];
-      Scalar* column = block + std::size_t(j) * std::size_t(rows);
-      for (int i = lower ? j : 0; i < rows; ++i) column[i] -= (Y[i] * w0 + Y[rows + i] * w1) + Y[2 * rows + i] * w2;
-    }
-  }
+  // The number of rows of point p's W (the tangent sizes of its poses, summed): W's leading dimension.
+  int point_w_rows(int p) const { return (w_begin_[p + 1] - w_begin_[p]) / 3; }
 
   // Row ranges for the passes over residuals and points: four per thread, taken dynamically, so a thread
   // the OS deschedules on a busy machine leaves its share to the others instead of holding up the stage;
@@ -1204,13 +1112,20 @@ class Solver {
       if (oa < lo || oa >= hi) continue;
       const int ta = coupled_sizes_[ra];
       Scalar* packed = packed_.data() + packed_row_begin_[ra];
+      const int packed_ld = coupled_prefix_[ra + 1];
       for (std::size_t rc = 0; rc <= ra; ++rc) {
-        for (int j = 0; j < coupled_sizes_[rc]; ++j, packed += ta) {
-          Scalar* column = S_.data() + oa + std::size_t(coupled_offsets_[rc] + j) * std::size_t(ld);
-          if (into_packed) std::copy(column, column + ta, packed);
-          else std::copy(packed, packed + ta, column);
-        }
+        Scalar* block = S_.data() + oa + std::size_t(coupled_offsets_[rc]) * std::size_t(ld);
+        Scalar* run = packed + coupled_prefix_[rc];
+        if (into_packed) copy_block(block, 1, ld, ta, coupled_sizes_[rc], run, packed_ld, 1);
+        else copy_block(run, packed_ld, 1, ta, coupled_sizes_[rc], block, 1, ld);
       }
+    }
+  }
+  // dst(i, j) = src(i, j) for a rows x cols block, each with its row and column strides.
+  static void copy_block(const Scalar* src, std::size_t src_row, std::size_t src_col, int rows, int cols, Scalar* dst,
+                         std::size_t dst_row, std::size_t dst_col) {
+    for (int j = 0; j < cols; ++j) {
+      for (int i = 0; i < rows; ++i) dst[std::size_t(i) * dst_row + std::size_t(j) * dst_col] = src[std::size_t(i) * src_row + std::size_t(j) * src_col];
     }
   }
 
@@ -1242,17 +1157,19 @@ class Solver {
       for (int p = begin; p < end; ++p) {
         const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
         Vector3 coupling = Vector3::Zero();
+        const Scalar* Wp = W_.data() + w_begin_[p];
+        const int w_ld = point_w_rows(p);
         for (int e = point_entry_begin_[p]; e < point_entry_begin_[p + 1]; ++e) {
           const PointEntry& entry = point_entries_[std::size_t(e)];
           if constexpr (T != Eigen::Dynamic) {
-            add_coupling<T>(entry, coupling);
+            add_coupling<T>(entry, Wp, w_ld, coupling);
           } else {
             switch (entry.tangent) {  // fixed sizes for the project's blocks, as in the Schur pass
-              case 1: add_coupling<1>(entry, coupling); break;
-              case 4: add_coupling<4>(entry, coupling); break;
-              case 6: add_coupling<6>(entry, coupling); break;
-              case 9: add_coupling<9>(entry, coupling); break;
-              default: add_coupling<Eigen::Dynamic>(entry, coupling); break;
+              case 1: add_coupling<1>(entry, Wp, w_ld, coupling); break;
+              case 4: add_coupling<4>(entry, Wp, w_ld, coupling); break;
+              case 6: add_coupling<6>(entry, Wp, w_ld, coupling); break;
+              case 9: add_coupling<9>(entry, Wp, w_ld, coupling); break;
+              default: add_coupling<Eigen::Dynamic>(entry, Wp, w_ld, coupling); break;
             }
           }
         }
@@ -1267,8 +1184,8 @@ class Solver {
 
   // coupling += W^T dx of one of a point's poses (T rows, or entry.tangent when Eigen::Dynamic).
   template <int T>
-  EIGEN_ALWAYS_INLINE void add_coupling(const PointEntry& entry, Vector3& coupling) const {
-    const Eigen::Map<const Eigen::Matrix<Scalar, T, 3>> W(W_.data() + entry.slot, entry.tangent, 3);
+  EIGEN_ALWAYS_INLINE void add_coupling(const PointEntry& entry, const Scalar* Wp, int w_ld, Vector3& coupling) const {
+    const auto W = point_w_block<T>(Wp + entry.row, w_ld, entry.tangent);
     coupling.noalias() += W.transpose() * Eigen::Map<const Eigen::Matrix<Scalar, T, 1>>(dx_pose_.data() + entry.offset, entry.tangent);
   }
 
@@ -1370,7 +1287,6 @@ class Solver {
   std::vector<std::size_t> packed_row_begin_;
   std::vector<Scalar> packed_;  // the coupled lower blocks of S during the Schur pass (build_structure)
   int uniform_tangent_ = 0;
-  int max_coupled_tangent_ = 0;  // the largest block coupled to points (the AVX-512 kernel takes up to 9)
   // The lower blocks of S's block pattern (couplings by a residual or a shared point; H's pattern is a part
   // of it) by row block, then column, with the row block of rank r at [pattern_row_begin_[r], [r + 1]).
   // With a sparse back end the stages touch these blocks of H_ and S_ only; empty with the dense one, which
@@ -1379,12 +1295,13 @@ class Solver {
   struct PatternBlock {
     int row, col, rows, cols;  // offsets and sizes
     std::size_t packed;        // where the Schur pass accumulates it in packed_ (kNotPacked: no point couples it)
+    int packed_ld;             // there, row-major: the leading dimension of its packed row
   };
   std::vector<PatternBlock> pattern_;
   std::vector<int> pattern_row_begin_;
 
   // S_: only its lower triangle is S (every back end and reduced_system read that); the strict upper triangle
-  // of its diagonal blocks is scratch (the AVX2 kernel's chunks straddle the diagonal, the envelope Cholesky
+  // of its diagonal blocks is scratch (the Schur pass updates diagonal blocks whole, the envelope Cholesky
   // writes L there).
   MatrixX H_, S_;
   VectorX g_pose_, rhs_, dx_pose_, diag_pose_, jacobi_, rhs_scaled_;
