@@ -378,16 +378,20 @@ class Solver {
     // Each point's poses, sorted by offset and unique, with the W slots of its residuals. A point's W is one
     // column-major matrix, its poses' blocks (tangent x 3) stacked in pose order: rows = the tangents' sum.
     w_begin_.assign(points + 1, 0);
+    same_poses_as_previous_.assign(std::size_t(points), 0);
     point_entry_begin_.assign(points + 1, 0);
     point_entries_.clear();
     int w_total = 0;
+    std::vector<int> w_row_of_block(std::size_t(nb), 0);  // per block: its first row in the current point's W
     for (int p = 0; p < points; ++p) {
       auto& poses = point_poses_[p];
       std::sort(poses.begin(), poses.end(),
                 [&](int a, int b) { return layout_.pose_offset[a] < layout_.pose_offset[b]; });
       poses.erase(std::unique(poses.begin(), poses.end()), poses.end());
+      same_poses_as_previous_[std::size_t(p)] = p > 0 && poses == point_poses_[std::size_t(p) - 1];
       w_begin_[p] = w_total;
-      point_entry_begin_[p] = int(point_entries_.size());
+      const std::size_t entry_begin = point_entries_.size();
+      point_entry_begin_[p] = int(entry_begin);
       int w_rows = 0;
       for (std::size_t a = 0; a < poses.size(); ++a) {
         const int t = problem.block(poses[a]).tangent;
@@ -396,18 +400,13 @@ class Solver {
         w_rows += t;
       }
       w_total += 3 * w_rows;
+      for (std::size_t a = 0; a < poses.size(); ++a) w_row_of_block[std::size_t(poses[a])] = point_entries_[entry_begin + a].row;
       for (const ResidualRef& ref : point_residuals_[p]) {
         auto& group = problem.group(ref.group);
         const int* ids = group.block_ids(ref.index);
         int* slots = group.w_slots(ref.index);
         for (int k = 0; k < group.num_blocks(); ++k) {
-          if (layout_.pose_offset[ids[k]] < 0) continue;
-          int slot = w_begin_[p];
-          for (int b : poses) {
-            if (b == ids[k]) break;
-            slot += problem.block(b).tangent;
-          }
-          slots[k] = slot;
+          if (layout_.pose_offset[ids[k]] >= 0) slots[k] = w_begin_[p] + w_row_of_block[std::size_t(ids[k])];
         }
       }
     }
@@ -567,7 +566,12 @@ class Solver {
           if (layout_.pose_offset[ids[k]] >= 0) mark(ids[k]);
         }
       }
-      for (const PointLink& link : pose_points_[bc]) {
+      int previous = -2;
+      for (const PointLink& link : pose_points_[bc]) {  // in point order
+        // A point with the pose list of the one before it (an object's points) marks nothing new.
+        const bool repeat = link.point == previous + 1 && same_poses_as_previous_[std::size_t(link.point)];
+        previous = link.point;
+        if (repeat) continue;
         for (int b : point_poses_[std::size_t(link.point)]) mark(b);
       }
       std::sort(lower[c].begin(), lower[c].end());  // rank order is offset order
@@ -1277,6 +1281,7 @@ class Solver {
   std::vector<std::vector<ResidualRef>> pose_residuals_;
   std::vector<std::vector<PointLink>> pose_points_;
   std::vector<int> w_begin_;
+  std::vector<char> same_poses_as_previous_;  // per point: its pose list is point p - 1's
   std::vector<int> point_entry_begin_;
   std::vector<PointEntry> point_entries_;
   std::vector<char> point_ok_;
