@@ -48,10 +48,8 @@ inline void subtract_products_portable(Scalar* y, int len, const Scalar* a, cons
 }
 
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
-// Rows in chunks of 16 (four 4-wide vectors held over all k), then of 4, then one at a time. Not inlined: in
-// the AVX-512 kernel, which calls it for its last rows, the compiler would contract its multiplies and
-// subtracts into FMA.
-__attribute__((target("avx2"), noinline)) inline void subtract_products_avx2(double* y, int len, const double* a,
+// Rows in chunks of 16 (four 4-wide vectors held over all k), then of 4, then one at a time.
+__attribute__((target("avx2"))) inline void subtract_products_avx2(double* y, int len, const double* a,
                                                                              const double* c, int lda, int nk) {
   using Packet4 = double __attribute__((vector_size(32)));
   const std::size_t ld = std::size_t(lda);
@@ -104,9 +102,33 @@ __attribute__((target("avx2"), noinline)) inline void subtract_products_avx2(dou
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-// Rows in chunks of 32 (four 8-wide vectors), then of 8, the rest by the AVX2 kernel. The multiplies and
-// subtracts carry an explicit round-to-nearest (the default mode) so that the compiler cannot contract them
-// into AVX-512F's FMA, whose fused result differs from the other kernels' in the last bit.
+// The last len (1..32) rows as kVectors 8-wide vectors held over all k, so that their sums run side by side
+// rather than one chunk after another; the last vector's lanes past len are zero (masked loads; it is stored
+// through a buffer, as a masked store would hold up the next loads of its 64 bytes).
+template <int kVectors>
+__attribute__((target("avx512f"))) inline void subtract_products_tail_avx512(double* y, int len, const double* a,
+                                                                            const double* c, std::size_t ld, int nk) {
+  constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+  const int tail = len - 8 * (kVectors - 1);  // rows in the last vector, 1..8
+  __mmask8 masks[kVectors];
+  for (int v = 0; v < kVectors; ++v) masks[v] = v + 1 < kVectors || tail >= 8 ? __mmask8(0xff) : __mmask8((1u << tail) - 1u);
+  __m512d acc[kVectors];
+  for (int v = 0; v < kVectors; ++v) acc[v] = _mm512_maskz_loadu_pd(masks[v], y + 8 * v);
+  for (int k = 0; k < nk; ++k) {
+    const double* ak = a + std::size_t(k) * ld;
+    const __m512d ck = _mm512_set1_pd(c[std::size_t(k) * ld]);
+    for (int v = 0; v < kVectors; ++v) {
+      acc[v] = _mm512_sub_round_pd(acc[v], _mm512_mul_round_pd(_mm512_maskz_loadu_pd(masks[v], ak + 8 * v), ck, kRound), kRound);
+    }
+  }
+  for (int v = 0; v + 1 < kVectors; ++v) _mm512_storeu_pd(y + 8 * v, acc[v]);
+  alignas(64) double last[8];
+  _mm512_store_pd(last, acc[kVectors - 1]);
+  for (int t = 0; t < tail; ++t) y[8 * (kVectors - 1) + t] = last[t];
+}
+// Rows in chunks of 32 (four 8-wide vectors), then the rest at once (subtract_products_tail_avx512). The
+// multiplies and subtracts carry an explicit round-to-nearest (the default mode) so that the compiler cannot
+// contract them into AVX-512F's FMA, whose fused result differs from the other kernels' in the last bit.
 __attribute__((target("avx512f"))) inline void subtract_products_avx512(double* y, int len, const double* a, const double* c,
                                                                        int lda, int nk) {
   constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
@@ -128,15 +150,13 @@ __attribute__((target("avx512f"))) inline void subtract_products_avx512(double* 
     _mm512_storeu_pd(y + i + 16, y2);
     _mm512_storeu_pd(y + i + 24, y3);
   }
-  for (; i + 8 <= len; i += 8) {
-    __m512d y0 = _mm512_loadu_pd(y + i);
-    for (int k = 0; k < nk; ++k) {
-      const double* ak = a + std::size_t(k) * ld;
-      y0 = _mm512_sub_round_pd(y0, _mm512_mul_round_pd(_mm512_loadu_pd(ak + i), _mm512_set1_pd(c[std::size_t(k) * ld]), kRound), kRound);
-    }
-    _mm512_storeu_pd(y + i, y0);
+  switch ((len - i + 7) / 8) {
+    case 1: return subtract_products_tail_avx512<1>(y + i, len - i, a + i, c, ld, nk);
+    case 2: return subtract_products_tail_avx512<2>(y + i, len - i, a + i, c, ld, nk);
+    case 3: return subtract_products_tail_avx512<3>(y + i, len - i, a + i, c, ld, nk);
+    case 4: return subtract_products_tail_avx512<4>(y + i, len - i, a + i, c, ld, nk);
+    default: return;  // no rows left
   }
-  if (i < len) subtract_products_avx2(y + i, len - i, a + i, c, lda, nk);
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
