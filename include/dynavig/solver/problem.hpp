@@ -40,8 +40,8 @@ struct ParameterBlock {
 };
 
 // Where each block's tangent lives in the linear system, filled by the solver before linearising.
-// Rows [0, T) from W of a point's W (column-major with leading dimension w_ld, solver.hpp) as a T x 3
-// matrix; rows: T when fixed. Eigen stores a 1 x 3 matrix row-major, so there w_ld is its inner stride.
+// The rows x 3 block at W of a point's W (column-major with leading dimension w_ld, solver.hpp); rows = T when
+// T is fixed. Eigen stores a 1 x 3 matrix row-major, so for T = 1 w_ld is the inner stride.
 template <int T, typename Scalar>
 auto point_w_block(Scalar* W, int w_ld, int rows = T) {
   using Plain = std::remove_const_t<Scalar>;
