@@ -703,7 +703,8 @@ std::vector<double> flatten(const Blocks& blocks) {
 
 // The same arithmetic either way (the plain evaluate prepares for itself), so only round-off from the
 // compiler's scheduling may differ: 1e-9 relative, far below what a residual prepared for the wrong pose or
-// camera would move.
+// camera would move. (Five unconverged iterations carry that round-off into the cost at ~1e-12: measured
+// 1.2e-12 with the model decrease from the step's own equations, 3.6e-13 with the explicit dx^T H dx.)
 TEST_CASE("prepared blocks: the window solves to the states of per-residual evaluation") {
   const test::WindowProblem window{test::WindowSpec()};
   test::WindowProblem::State shared = window.initial(), own = window.initial();
@@ -717,7 +718,7 @@ TEST_CASE("prepared blocks: the window solves to the states of per-residual eval
   const solver::SolverSummary a = solver::Solver<double>().solve(with, options);
   const solver::SolverSummary b = solver::Solver<double>().solve(without, options);
   REQUIRE(a.iterations == b.iterations);
-  CHECK(a.final_cost == doctest::Approx(b.final_cost).epsilon(1e-12));
+  CHECK(a.final_cost == doctest::Approx(b.final_cost).epsilon(1e-9));
   CHECK(a.final_cost < 0.5 * a.initial_cost);
   CHECK(close_states(flatten(shared.poses), flatten(own.poses), 1e-9));
   CHECK(close_states(flatten(shared.points), flatten(own.points), 1e-9));

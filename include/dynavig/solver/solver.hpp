@@ -194,7 +194,7 @@ class Solver {
       }
 
       t0 = Clock::now();
-      const Scalar predicted = model_decrease();
+      const Scalar predicted = model_decrease(lambda);
       apply_step();
       // The trial's Jacobians serve the next linearisation; after the last allowed iteration there is none.
       const Scalar trial_cost = evaluate(trial_values_, summary.iterations < options.max_iterations);
@@ -474,7 +474,6 @@ class Solver {
     diag_pose_.setZero(n);
     jacobi_.setOnes(n);
     rhs_scaled_.setZero(n);
-    Hdx_.setZero(n);
     // Resized, not cleared: each stage writes its part for every point before any reads it.
     V_.resize(std::size_t(points) * 9);
     Vinv_.resize(std::size_t(points) * 9);
@@ -1152,12 +1151,12 @@ class Solver {
   }
 
   // dx_p = -(V + lambda D)^-1 (g_p + W^T dx); per chunk of points also the model terms of model_decrease,
-  // g_p . dx_p and dx_p^T V dx_p + 2 dx^T W dx_p (undamped V), summed in point order.
+  // g_p . dx_p and dx_p^T D_p dx_p, summed in point order.
   template <int T>
   void back_substitute_sized() {
     model_points_.assign(std::size_t(std::max(1, (num_points_ + kChunk - 1) / kChunk)), {Scalar(0), Scalar(0)});
     parallel_for_chunks(pool_.get(), options_.num_threads, num_points_, kChunk, [&](int begin, int end) {
-      Scalar linear(0), quadratic(0);
+      Scalar linear(0), damping(0);
       for (int p = begin; p < end; ++p) {
         const Eigen::Map<const Vector3> gp(g_points_.data() + 3 * std::size_t(p));
         Vector3 coupling = Vector3::Zero();
@@ -1180,9 +1179,10 @@ class Solver {
         Eigen::Map<Vector3> dx(dx_points_.data() + 3 * std::size_t(p));
         dx.noalias() = -Eigen::Map<const Matrix3>(Vinv_.data() + 9 * std::size_t(p)) * (gp + coupling);
         linear += gp.dot(dx);
-        quadratic += dx.dot(Eigen::Map<const Matrix3>(V_.data() + 9 * std::size_t(p)) * dx) + Scalar(2) * coupling.dot(dx);
+        const Scalar* V = V_.data() + 9 * std::size_t(p);
+        for (int i = 0; i < 3; ++i) damping += clamp_diagonal(V[4 * i]) * dx(i) * dx(i);
       }
-      model_points_[std::size_t(begin / kChunk)] = {linear, quadratic};
+      model_points_[std::size_t(begin / kChunk)] = {linear, damping};
     });
   }
 
@@ -1208,44 +1208,21 @@ class Solver {
     return std::sqrt(s);
   }
 
-  // The decrease the linear model predicts, -(g . dx + 0.5 dx^T H dx), from the undamped H (H_pp, V, W) and g
-  // the step was solved with: the sum over residuals of -(r . J dx + 0.5 |J dx|^2) in exact arithmetic, without
-  // a second pass over the Jacobians. The point terms come from back_substitute (model_points_).
-  Scalar model_decrease() {
-    Scalar linear(0), quadratic(0);
+  // The decrease the linear model predicts, -(g . dx + 0.5 dx^T H dx) for the undamped H (H_pp, V, W) and g
+  // the step was solved with. The step solves (H + lambda D) dx = -g directly, so dx^T H dx = -g . dx -
+  // lambda dx^T D dx to rounding, and the decrease is -0.5 g . dx + 0.5 lambda dx^T D dx (as g2o's
+  // Levenberg-Marquardt): no product with H. The point terms come from back_substitute (model_points_).
+  Scalar model_decrease(Scalar lambda) const {
+    Scalar linear(0), damping(0);
     if (n_pose() > 0) {
-      if (sparse_pattern()) {
-        multiply_pattern(H_, dx_pose_, Hdx_);
-      } else {
-        Hdx_.noalias() = H_.template selfadjointView<Eigen::Lower>() * dx_pose_;
-      }
       linear = g_pose_.dot(dx_pose_);
-      quadratic = dx_pose_.dot(Hdx_);
+      damping = dx_pose_.dot(diag_pose_.cwiseProduct(dx_pose_));
     }
     for (const auto& chunk : model_points_) {
       linear += chunk[0];
-      quadratic += chunk[1];
+      damping += chunk[1];
     }
-    return -(linear + Scalar(0.5) * quadratic);
-  }
-
-  // y = A x for the symmetric A whose lower blocks in pattern_ are A's (the upper part of its diagonal
-  // blocks is stale, as in H_).
-  void multiply_pattern(const MatrixX& A, const VectorX& x, VectorX& y) const {
-    y.setZero(x.size());
-    for (const PatternBlock& b : pattern_) {
-      for (int j = 0; j < b.cols; ++j) {
-        const int col = b.col + j;
-        const bool diagonal = b.row == b.col;
-        Scalar transposed(0);
-        for (int i = diagonal ? j + 1 : 0; i < b.rows; ++i) {
-          const Scalar a = A(b.row + i, col);
-          y(b.row + i) += a * x(col);
-          transposed += a * x(b.row + i);
-        }
-        y(col) += transposed + (diagonal ? A(col, col) * x(col) : Scalar(0));
-      }
-    }
+    return Scalar(0.5) * (lambda * damping - linear);
   }
 
   bool in_system(int b) const { return layout_.pose_offset[b] >= 0 || layout_.point_index[b] >= 0; }
@@ -1316,8 +1293,7 @@ class Solver {
   std::vector<Scalar> storage_;  // every group's [r | J_0 | J_1 ...] per residual, group g from storage_begin_[g]
   std::vector<std::size_t> storage_begin_;
   std::vector<Scalar> partials_;
-  VectorX Hdx_;
-  std::vector<std::array<Scalar, 2>> model_points_;  // per chunk of points: linear and quadratic model terms
+  std::vector<std::array<Scalar, 2>> model_points_;  // per chunk of points: g_p . dx_p and dx_p^T D_p dx_p
   std::unique_ptr<ReducedSystemSolver<Scalar>> linear_solver_;
   // The pattern linear_solver_ was analysed for (analysed_type_ kDense: none).
   LinearSolverType analysed_type_ = LinearSolverType::kDense;
