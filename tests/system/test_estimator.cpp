@@ -201,6 +201,51 @@ TEST_CASE("estimator: a standing start waits for motion, then initialises") {
   CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
 }
 
+// The replay hands the front-end each frame's newest camera pose (replay.hpp): none before initialisation, then the
+// frame just added, at the newest state's pose times T_BC; after a keyframe's solve, that keyframe's refined pose.
+// Its error against the truth is bounded as the estimates' ATE is elsewhere in this file (the fixes' 3-D sigma):
+// a propagated frame is at most 0.1 s of IMU from its keyframe, which moves it by far less than a fix's sigma.
+TEST_CASE("estimator: the newest camera pose follows each frame") {
+  test::SceneSpec spec;
+  spec.frames = 120;
+  test::Scene scene = test::make_scene(spec);
+  for (auto& f : scene.frames) f.keyframe = f.frame % 5 == 0 || f.gnss.has_value();  // as the front-end's 0.5 s
+  system::Estimator est(test::options_for(scene, spec));
+  int checked = 0, keyframes = 0;
+  double sum = 0;
+  std::size_t i = 0;
+  for (const auto& f : scene.frames) {
+    while (i < scene.imu.size() && scene.imu[i].t <= f.t + 1e-9) est.add_imu(scene.imu[i++]);
+    if (i < scene.imu.size()) est.add_imu(scene.imu[i++]);
+    est.add_frame(f);
+    est.take_finished();
+    const auto latest = est.latest_camera_pose();
+    if (!est.initialized()) {
+      CHECK(!latest);
+      continue;
+    }
+    REQUIRE(latest);
+    CHECK(latest->first == f.frame);
+    const SE3d expected = SE3d(est.latest().R, est.latest().p) * scene.T_BC;
+    CHECK((latest->second.translation() - expected.translation()).norm() < 1e-12);
+    CHECK((latest->second.so3().inverse() * expected.so3()).log().norm() < 1e-12);
+    const auto window = est.keyframe_camera_poses();
+    if (!window.empty() && window.back().first == f.frame) {
+      ++keyframes;
+      CHECK((latest->second.translation() - window.back().second.translation()).norm() < 1e-12);
+    }
+    const SE3d truth = scene.truth[std::size_t(f.frame)] * scene.T_BC;
+    sum += (latest->second.translation() - truth.translation()).squaredNorm();
+    ++checked;
+  }
+  const double rmse = std::sqrt(sum / std::max(1, checked));
+  MESSAGE("newest camera pose: ", checked, " frames (", keyframes, " keyframes), position RMSE ", rmse, " m");
+  CHECK(checked > 60);
+  CHECK(keyframes > 5);
+  CHECK(checked > keyframes);  // propagated frames were checked too
+  CHECK(rmse < std::sqrt(spec.gnss_sigma.squaredNorm()));
+}
+
 TEST_CASE("estimator: bad input degrades, never NaN") {
   test::SceneSpec spec;
   spec.frames = 120;
