@@ -204,7 +204,8 @@ TEST_CASE("estimator: a standing start waits for motion, then initialises") {
 // The replay hands the front-end each frame's newest camera pose (replay.hpp): none before initialisation, then the
 // frame just added, at the newest state's pose times T_BC; after a keyframe's solve, that keyframe's refined pose.
 // Its error against the truth is bounded as the estimates' ATE is elsewhere in this file (the fixes' 3-D sigma):
-// a propagated frame is at most 0.1 s of IMU from its keyframe, which moves it by far less than a fix's sigma.
+// a propagated frame is at most 0.4 s of IMU past the last keyframe's solve (keyframes every 0.5 s here), whose drift
+// with the window's biases is millimetres.
 TEST_CASE("estimator: the newest camera pose follows each frame") {
   test::SceneSpec spec;
   spec.frames = 120;
