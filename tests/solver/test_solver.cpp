@@ -107,6 +107,22 @@ struct BlockPrior {
     return true;
   }
 };
+// r = A x + B y (four rows) on two free blocks: added twice per pair, so that the accumulation's runs
+// (problem.hpp) sum residuals of more than three rows, on and off the diagonal.
+template <int N1, int N2>
+struct LinearPair {
+  Eigen::Matrix<double, 4, N1> A;
+  Eigen::Matrix<double, 4, N2> B;
+  template <typename T>
+  bool operator()(const T* const* blocks, T* r) const {
+    for (int i = 0; i < 4; ++i) {
+      r[i] = T(0);
+      for (int j = 0; j < N1; ++j) r[i] += A(i, j) * blocks[0][j];
+      for (int j = 0; j < N2; ++j) r[i] += B(i, j) * blocks[1][j];
+    }
+    return true;
+  }
+};
 struct OddSizedScene {
   std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::Vector2d> twos;
@@ -160,6 +176,24 @@ void build_odd_sized_problem(OddSizedScene& scene, solver::Problem<double>& prob
   prior(scene.fives, std::integral_constant<int, 5>());
   prior(scene.sixes, std::integral_constant<int, 6>());
   prior(scene.nines, std::integral_constant<int, 9>());
+  auto pairs = [&](auto& xs, auto& ys) {
+    constexpr int N1 = int(std::decay_t<decltype(xs[0])>::RowsAtCompileTime);
+    constexpr int N2 = int(std::decay_t<decltype(ys[0])>::RowsAtCompileTime);
+    for (std::size_t i = 0; i < xs.size(); ++i) {
+      const int x = problem.add_parameter_block<solver::Euclidean<N1>>(xs[i].data());
+      const int y = problem.add_parameter_block<solver::Euclidean<N2>>(ys[i].data());
+      for (int twice = 0; twice < 2; ++twice) {
+        LinearPair<N1, N2> f;
+        for (int r = 0; r < 4; ++r) {
+          for (int j = 0; j < N1; ++j) f.A(r, j) = n01(rng);
+          for (int j = 0; j < N2; ++j) f.B(r, j) = n01(rng);
+        }
+        problem.add_residual(solver::AutoDiffResidual<double, LinearPair<N1, N2>, 4, solver::Euclidean<N1>, solver::Euclidean<N2>>(f), {x, y});
+      }
+    }
+  };
+  pairs(scene.nines, scene.fours);
+  pairs(scene.fives, scene.sixes);
 }
 
 }  // namespace

@@ -103,7 +103,7 @@ class BodyPointObservation {
   // -fy y/z^2]) over sigma. Its zeros spare a third of each product with a rotation.
   struct Slopes {
     Scalar a, b, c, d;
-    Matrix23 times(const Matrix3& R) const {
+    EIGEN_ALWAYS_INLINE Matrix23 times(const Matrix3& R) const {
       Matrix23 out;
       out.row(0) = a * R.row(0) + b * R.row(2);
       out.row(1) = c * R.row(1) + d * R.row(2);
@@ -127,11 +127,16 @@ class BodyPointObservation {
   }
 
   // d r / d [dp, dphi] = [-J_PN, rows of J_r_PB x P_B] (the header's chain; u [P]x = (u x P)^T for a row u).
-  static void pose_jacobian(const Matrix23& J_PN, const Matrix23& J_r_PB, const Vector3& P_B, Scalar* J_pose) {
+  // Always inlined, as Slopes::times: GCC's unit-wide inlining budget otherwise drops them out of the hot
+  // evaluate as the translation unit grows (0.15 ms of Window10's 5.5 ms, bench/RESULTS.md session 30).
+  static EIGEN_ALWAYS_INLINE void pose_jacobian(const Matrix23& J_PN, const Matrix23& J_r_PB, const Vector3& P_B, Scalar* J_pose) {
     Eigen::Map<Eigen::Matrix<Scalar, 2, 6, Eigen::RowMajor>> J(J_pose);
     J.template leftCols<3>() = -J_PN;
-    J.template block<1, 3>(0, 3) = J_r_PB.row(0).cross(P_B.transpose());
-    J.template block<1, 3>(1, 3) = J_r_PB.row(1).cross(P_B.transpose());
+    for (int i = 0; i < 2; ++i) {  // written out: Eigen's cross is a call of its own once the unit's budget is spent
+      J(i, 3) = J_r_PB(i, 1) * P_B(2) - J_r_PB(i, 2) * P_B(1);
+      J(i, 4) = J_r_PB(i, 2) * P_B(0) - J_r_PB(i, 0) * P_B(2);
+      J(i, 5) = J_r_PB(i, 0) * P_B(1) - J_r_PB(i, 1) * P_B(0);
+    }
   }
 
   Pinhole<Scalar> K_;

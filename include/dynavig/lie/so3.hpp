@@ -77,7 +77,7 @@ class SO3 {
     return phi;
   }
 
-  static Matrix3 hat(const Tangent& phi) {
+  static EIGEN_ALWAYS_INLINE Matrix3 hat(const Tangent& phi) {
     Matrix3 m;
     m << Scalar(0), -phi.z(), phi.y(),  //
         phi.z(), Scalar(0), -phi.x(),   //

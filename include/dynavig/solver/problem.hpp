@@ -90,6 +90,8 @@ class ResidualGroupBase {
   // g(k) += J_k^T r. H is column-major with leading dimension ld.
   virtual void add_pose_row(int l, int k, const SystemLayout& layout, const Scalar* storage,
                             Scalar* H, int ld, Scalar* g) const = 0;
+  // Called by the solver once the layout is known, before any add_pose_rows at it. None by default.
+  virtual void prepare_accumulation(const SystemLayout& layout) { (void)layout; }
   // add_pose_row for every residual l (in index order) and each of its blocks k with offset in [lo, hi).
   virtual void add_pose_rows(int lo, int hi, const SystemLayout& layout, const Scalar* storage,
                              Scalar* H, int ld, Scalar* g) const {
@@ -105,6 +107,11 @@ class ResidualGroupBase {
   // column-major with leading dimension w_ld (the point's W, solver.hpp).
   virtual void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
                          Scalar* W, int w_ld) const = 0;
+  // add_point for the residuals residuals[0..count) (in order) of one point, each with the point at block k.
+  virtual void add_points(const int* residuals, int count, int k, const SystemLayout& layout, const Scalar* storage,
+                          Scalar* V, Scalar* gp, Scalar* W, int w_ld) const {
+    for (int i = 0; i < count; ++i) add_point(residuals[i], k, layout, storage, V, gp, W, w_ld);
+  }
   // Raw access for marginalisation: whitened, corrected residual and row-major Jacobian of block k.
   virtual const Scalar* residual(int l, const Scalar* storage) const = 0;
   virtual const Scalar* jacobian(int l, int k, const Scalar* storage) const = 0;
@@ -195,23 +202,71 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 
   void add_pose_row(int l, int k, const SystemLayout& layout, const Scalar* storage,
                     Scalar* H, int ld, Scalar* g) const override {
-    static_dispatch_rows(l, k, layout, storage, H, ld, g, std::make_integer_sequence<int, K>());
+    dispatch_run_row(&l, 1, k, layout, storage, H, ld, g, std::make_integer_sequence<int, K>());
   }
 
-  // The same loop as the base's, with the calls resolved at compile time.
+  // Runs: the residuals on the same free pose blocks (a camera's reprojections, an object's features in one
+  // frame) add to the same blocks of H and g, so each run sums its products locally and adds them once.
+  // Residuals are sorted by their blocks' offsets (a least-significant-first radix sort: linear, and stable,
+  // so a run's residuals stay in index order); a run is a stretch of equal offsets.
+  void prepare_accumulation(const SystemLayout& layout) override {
+    const std::size_t n = std::size_t(size());
+    const std::size_t buckets = std::size_t(layout.reduced_size) + 1;  // offset + 1: not free is 0
+    auto digit = [&](int l, int k) { return std::size_t(layout.pose_offset[blocks_[std::size_t(l)][std::size_t(k)]] + 1); };
+    order_.resize(n);
+    sorted_.resize(n);
+    for (std::size_t l = 0; l < n; ++l) order_[l] = int(l);
+    for (int k = K - 1; k >= 0; --k) {
+      bucket_begin_.assign(buckets + 1, 0);
+      for (int l : order_) ++bucket_begin_[digit(l, k) + 1];
+      for (std::size_t b = 0; b < buckets; ++b) bucket_begin_[b + 1] += bucket_begin_[b];
+      for (int l : order_) sorted_[std::size_t(bucket_begin_[digit(l, k)]++)] = l;
+      order_.swap(sorted_);
+    }
+    run_begin_.clear();
+    run_residuals_.clear();
+    auto same_blocks = [&](int a, int b) {
+      for (int k = 0; k < K; ++k) {
+        if (digit(a, k) != digit(b, k)) return false;
+      }
+      return true;
+    };
+    auto any_free = [&](int l) {
+      for (int k = 0; k < K; ++k) {
+        if (digit(l, k) > 0) return true;
+      }
+      return false;
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      const int l = order_[i];
+      if (!any_free(l)) continue;  // adds nothing to H or g (a prior on a point, say)
+      if (run_residuals_.empty() || !same_blocks(run_residuals_.back(), l)) run_begin_.push_back(int(run_residuals_.size()));
+      run_residuals_.push_back(l);
+    }
+    run_begin_.push_back(int(run_residuals_.size()));
+  }
+
+  // Each run's sums for its blocks k with offset in [lo, hi).
   void add_pose_rows(int lo, int hi, const SystemLayout& layout, const Scalar* storage,
                      Scalar* H, int ld, Scalar* g) const override {
-    for (int l = 0; l < size(); ++l) {
+    for (std::size_t r = 0; r + 1 < run_begin_.size(); ++r) {
+      const int* run = run_residuals_.data() + run_begin_[r];
+      const int count = run_begin_[r + 1] - run_begin_[r];
       for (int k = 0; k < K; ++k) {
-        const int off = layout.pose_offset[blocks_[l][k]];
-        if (off >= lo && off < hi) ResidualGroup::add_pose_row(l, k, layout, storage, H, ld, g);
+        const int off = layout.pose_offset[blocks_[std::size_t(run[0])][std::size_t(k)]];
+        if (off >= lo && off < hi) dispatch_run_row(run, count, k, layout, storage, H, ld, g, std::make_integer_sequence<int, K>());
       }
     }
   }
 
   void add_point(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp,
                  Scalar* W, int w_ld) const override {
-    add_point_impl(l, k, layout, storage, V, gp, W, w_ld, std::make_integer_sequence<int, K>());
+    add_points(&l, 1, k, layout, storage, V, gp, W, w_ld);
+  }
+  // V and g_p summed over the residuals locally and added once; each residual's W blocks as they come.
+  void add_points(const int* residuals, int count, int k, const SystemLayout& layout, const Scalar* storage,
+                  Scalar* V, Scalar* gp, Scalar* W, int w_ld) const override {
+    dispatch_points(residuals, count, k, layout, storage, V, gp, W, w_ld, std::make_integer_sequence<int, K>());
   }
 
   const Scalar* residual(int l, const Scalar* storage) const override {
@@ -288,91 +343,106 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     }
   }
 
-  // H block (row block of k, column block of m) += J_k^T J_m for each free m with offset <= offset of k.
+  // For the residuals run[0..count) (all on the same blocks): g(k) += sum J_k^T r and the H block (row block
+  // of k, column block of m) += sum J_k^T J_m for each free m with offset <= offset of k, each sum formed
+  // locally and added to g and H once.
   template <int... ms>
-  void static_dispatch_rows(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld, Scalar* g,
-                            std::integer_sequence<int, ms...>) const {
+  void dispatch_run_row(const int* run, int count, int k, const SystemLayout& layout, const Scalar* storage, Scalar* H,
+                        int ld, Scalar* g, std::integer_sequence<int, ms...>) const {
     // Select the compile-time k, then loop over the compile-time m's.
-    (void)std::initializer_list<int>{(ms == k ? (add_row_for<ms>(l, layout, storage, H, ld, g), 0) : 0)...};
+    (void)std::initializer_list<int>{(ms == k ? (add_run_row<ms>(run, count, layout, storage, H, ld, g), 0) : 0)...};
   }
 
   template <int k>
-  void add_row_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld, Scalar* g) const {
+  void add_run_row(const int* run, int count, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld,
+                   Scalar* g) const {
     constexpr int Tk = R::kTangentSizes[k];
-    const Scalar* base = storage + std::size_t(l) * kStride;
-    Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
-    const JacobianMap<k> Jk(base + M + kJacobianOffset[k]);
-    const int row = layout.pose_offset[blocks_[l][k]];
-    Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += Jk.transpose() * r;
-    // Local copies: a store into H could alias the Jacobians in storage, which made every product reload them.
-    const Eigen::Matrix<Scalar, Tk, M> JkT = Jk.transpose();
-    add_row_columns<k>(l, layout, base, JkT, H, ld, row, std::make_integer_sequence<int, K>());
+    Eigen::Matrix<Scalar, Tk, 1> gk = Eigen::Matrix<Scalar, Tk, 1>::Zero();
+    for (int i = 0; i < count; ++i) {
+      const Scalar* base = storage + std::size_t(run[i]) * kStride;
+      gk.noalias() += JacobianMap<k>(base + M + kJacobianOffset[k]).transpose() * Eigen::Map<const Eigen::Matrix<Scalar, M, 1>>(base);
+    }
+    const int row = layout.pose_offset[blocks_[std::size_t(run[0])][std::size_t(k)]];
+    Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += gk;
+    add_run_blocks<k>(run, count, layout, storage, H, ld, row, std::make_integer_sequence<int, K>());
   }
 
   template <int k, int... ms>
-  void add_row_columns(int l, const SystemLayout& layout, const Scalar* base,
-                       const Eigen::Matrix<Scalar, R::kTangentSizes[k], M>& JkT, Scalar* H, int ld, int row,
-                       std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(add_block<k, ms>(l, layout, base, JkT, H, ld, row), 0)...};
+  void add_run_blocks(const int* run, int count, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld,
+                      int row, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(add_run_block<k, ms>(run, count, layout, storage, H, ld, row), 0)...};
   }
 
   template <int k, int m>
-  void add_block(int l, const SystemLayout& layout, const Scalar* base,
-                 const Eigen::Matrix<Scalar, R::kTangentSizes[k], M>& JkT, Scalar* H, int ld, int row) const {
-    const int col = layout.pose_offset[blocks_[l][m]];
+  void add_run_block(const int* run, int count, const SystemLayout& layout, const Scalar* storage, Scalar* H, int ld,
+                     int row) const {
+    const int col = layout.pose_offset[blocks_[std::size_t(run[0])][std::size_t(m)]];
     if (col < 0 || col > row) return;
     constexpr int Tk = R::kTangentSizes[k];
     constexpr int Tm = R::kTangentSizes[m];
-    const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
+    // The upper part of a diagonal block's sum is left zero for M > 3 (H is read through its lower triangle).
+    Eigen::Matrix<Scalar, Tk, Tm> sum = Eigen::Matrix<Scalar, Tk, Tm>::Zero();
+    for (int i = 0; i < count; ++i) {
+      const Scalar* base = storage + std::size_t(run[i]) * kStride;
+      const Eigen::Matrix<Scalar, Tk, M> JkT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
+      const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
+      // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part
+      // of a diagonal block included, in fewer instructions than column by column.
+      if constexpr (M <= 3) {
+        sum.noalias() += JkT.lazyProduct(Jm);
+      } else if constexpr (Tk == Tm) {
+        if (col == row) {
+          add_columns<Tk, Tm, true>(sum, JkT, Jm);
+        } else {
+          add_columns<Tk, Tm, false>(sum, JkT, Jm);
+        }
+      } else {
+        add_columns<Tk, Tm, false>(sum, JkT, Jm);
+      }
+    }
     // A fixed-size block of the column-major H: a Map of a 1 x n matrix would be row-major and walk the
     // wrong way through memory.
     Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> H_map(H, ld, ld);
-    auto block = H_map.template block<Tk, Tm>(row, col);
-    // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part of
-    // a diagonal block included (never read), in fewer instructions than column by column.
-    if constexpr (M <= 3) {
-      block.noalias() += JkT.lazyProduct(Jm);
-      return;
-    }
-    if constexpr (Tk == Tm) {
-      if (col == row) {
-        add_columns<Tk, Tm, true>(block, JkT, Jm);
-        return;
-      }
-    }
-    add_columns<Tk, Tm, false>(block, JkT, Jm);
+    H_map.template block<Tk, Tm>(row, col) += sum;
   }
 
-  // block += JkT Jm column by column from column J on (contiguous axpys on the columns of JkT; as one product
+  // sum += JkT Jm column by column from column J on (contiguous axpys on the columns of JkT; as one product
   // Eigen would send these small sizes to its GEMM kernel, whose packing costs more than the product). kLower:
-  // rows j.. of column j only, for a diagonal block (H is read through its lower triangle; the upper part of
-  // its diagonal blocks is left stale).
-  template <int Tk, int Tm, bool kLower, int J = 0, typename Block>
-  static EIGEN_ALWAYS_INLINE void add_columns(Block& block, const Eigen::Matrix<Scalar, Tk, M>& JkT, const Eigen::Matrix<Scalar, M, Tm>& Jm) {
+  // rows j.. of column j only, for a diagonal block.
+  template <int Tk, int Tm, bool kLower, int J = 0>
+  static EIGEN_ALWAYS_INLINE void add_columns(Eigen::Matrix<Scalar, Tk, Tm>& sum, const Eigen::Matrix<Scalar, Tk, M>& JkT,
+                                              const Eigen::Matrix<Scalar, M, Tm>& Jm) {
     if constexpr (J < Tm) {
       constexpr int first = kLower ? J : 0;
-      block.col(J).template tail<Tk - first>().noalias() += JkT.template bottomRows<Tk - first>() * Jm.col(J);
-      add_columns<Tk, Tm, kLower, J + 1>(block, JkT, Jm);
+      sum.col(J).template tail<Tk - first>().noalias() += JkT.template bottomRows<Tk - first>() * Jm.col(J);
+      add_columns<Tk, Tm, kLower, J + 1>(sum, JkT, Jm);
     }
   }
 
   template <int... ms>
-  void add_point_impl(int l, int k, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W,
-                      int w_ld, std::integer_sequence<int, ms...>) const {
-    (void)std::initializer_list<int>{(ms == k ? (add_point_for<ms>(l, layout, storage, V, gp, W, w_ld), 0) : 0)...};
+  void dispatch_points(const int* residuals, int count, int k, const SystemLayout& layout, const Scalar* storage,
+                       Scalar* V, Scalar* gp, Scalar* W, int w_ld, std::integer_sequence<int, ms...>) const {
+    (void)std::initializer_list<int>{(ms == k ? (add_points_for<ms>(residuals, count, layout, storage, V, gp, W, w_ld), 0) : 0)...};
   }
 
   template <int k>
-  void add_point_for(int l, const SystemLayout& layout, const Scalar* storage, Scalar* V, Scalar* gp, Scalar* W,
-                     int w_ld) const {
+  void add_points_for(const int* residuals, int count, const SystemLayout& layout, const Scalar* storage, Scalar* V,
+                      Scalar* gp, Scalar* W, int w_ld) const {
     if constexpr (R::kTangentSizes[k] == 3) {
-      const Scalar* base = storage + std::size_t(l) * kStride;
-      Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
-      // Local copies in the layouts of the maps (as in add_row_for: stores into V, g_p, W could alias them).
-      const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V).noalias() += JpT * JpT.transpose();
-      Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp).noalias() += JpT * r;
-      add_couplings<k>(l, layout, base, JpT, W, w_ld, std::make_integer_sequence<int, K>());
+      Eigen::Matrix<Scalar, 3, 3> V_sum = Eigen::Matrix<Scalar, 3, 3>::Zero();
+      Eigen::Matrix<Scalar, 3, 1> gp_sum = Eigen::Matrix<Scalar, 3, 1>::Zero();
+      for (int i = 0; i < count; ++i) {
+        const int l = residuals[i];
+        const Scalar* base = storage + std::size_t(l) * kStride;
+        Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
+        // A local copy in the layout of the maps (as in add_run_block: stores into W could alias it).
+        const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
+        V_sum.noalias() += JpT * JpT.transpose();
+        gp_sum.noalias() += JpT * r;
+        add_couplings<k>(l, layout, base, JpT, W, w_ld, std::make_integer_sequence<int, K>());
+      }
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V) += V_sum;
+      Eigen::Map<Eigen::Matrix<Scalar, 3, 1>>(gp) += gp_sum;
     }
   }
 
@@ -398,6 +468,9 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   // Prepared blocks (residual.hpp): per residual its slot; per slot the residual whose prepare fills it.
   std::vector<int> prepared_slot_, slot_owner_;
   std::map<std::array<int, K>, std::vector<int>> slots_by_blocks_;
+  // Accumulation runs (prepare_accumulation): run r is run_residuals_[run_begin_[r] .. run_begin_[r + 1]).
+  std::vector<int> run_begin_, run_residuals_;
+  std::vector<int> order_, sorted_, bucket_begin_;  // prepare_accumulation's workspace, kept for its memory
 };
 
 template <typename Scalar>

@@ -283,6 +283,12 @@ class Solver {
     int index;
     int slot;  // block position within the residual
   };
+  struct PointRun {
+    int group;
+    int slot;   // the point's block position in the residuals
+    int begin;  // first residual in point_run_residuals_
+    int count;
+  };
   struct PointLink {
     int point;
     int position;  // index of this pose in the point's pose list
@@ -357,6 +363,7 @@ class Solver {
     storage_.resize(storage_begin_.back());
     for (int g = 0; g < problem.num_groups(); ++g) {
       auto& group = problem.group(g);
+      group.prepare_accumulation(layout_);
       for (int l = 0; l < group.size(); ++l) {
         const int* ids = group.block_ids(l);
         int point_slot = -1;
@@ -381,9 +388,20 @@ class Solver {
     same_poses_as_previous_.assign(std::size_t(points), 0);
     point_entry_begin_.assign(points + 1, 0);
     point_entries_.clear();
+    point_run_begin_.assign(points + 1, 0);
+    point_runs_.clear();
+    point_run_residuals_.clear();
     int w_total = 0;
     std::vector<int> w_row_of_block(std::size_t(nb), 0);  // per block: its first row in the current point's W
     for (int p = 0; p < points; ++p) {
+      point_run_begin_[p] = int(point_runs_.size());
+      for (const ResidualRef& ref : point_residuals_[p]) {
+        if (int(point_runs_.size()) == point_run_begin_[p] || point_runs_.back().group != ref.group || point_runs_.back().slot != ref.slot) {
+          point_runs_.push_back({ref.group, ref.slot, int(point_run_residuals_.size()), 0});
+        }
+        ++point_runs_.back().count;
+        point_run_residuals_.push_back(ref.index);
+      }
       auto& poses = point_poses_[p];
       std::sort(poses.begin(), poses.end(),
                 [&](int a, int b) { return layout_.pose_offset[a] < layout_.pose_offset[b]; });
@@ -411,6 +429,7 @@ class Solver {
       }
     }
     w_begin_[points] = w_total;
+    point_run_begin_[points] = int(point_runs_.size());
     point_entry_begin_[points] = int(point_entries_.size());
     // The common tangent size of the blocks that points couple to (the only blocks the Schur kernels see),
     // 0 if they differ; other free blocks (e.g. a navigation state's speed-bias block) may have any size.
@@ -708,8 +727,10 @@ class Solver {
         std::fill(gp, gp + 3, Scalar(0));
         std::fill(W_.begin() + w_begin_[p], W_.begin() + w_begin_[p + 1], Scalar(0));
         const int w_ld = point_w_rows(p);
-        for (const ResidualRef& ref : point_residuals_[p]) {
-          problem_->group(ref.group).add_point(ref.index, ref.slot, layout_, group_storage(ref.group), V, gp, W_.data(), w_ld);
+        for (int run = point_run_begin_[p]; run < point_run_begin_[p + 1]; ++run) {
+          const PointRun& r = point_runs_[std::size_t(run)];
+          problem_->group(r.group).add_points(point_run_residuals_.data() + r.begin, r.count, r.slot, layout_,
+                                              group_storage(r.group), V, gp, W_.data(), w_ld);
         }
       }
     });
@@ -1254,6 +1275,10 @@ class Solver {
   std::vector<int> ambient_offset_;
   int num_points_ = 0;
   std::vector<std::vector<ResidualRef>> point_residuals_;
+  // Point p's residuals as runs of one group and point block (ResidualGroupBase::add_points), runs
+  // point_run_begin_[p] .. point_run_begin_[p + 1] of point_runs_, their residuals in point_run_residuals_.
+  std::vector<PointRun> point_runs_;
+  std::vector<int> point_run_begin_, point_run_residuals_;
   std::vector<std::vector<int>> point_poses_;
   std::vector<std::vector<ResidualRef>> pose_residuals_;
   std::vector<std::vector<PointLink>> pose_points_;
