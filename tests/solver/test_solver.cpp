@@ -455,8 +455,9 @@ TEST_CASE("the supernodal back end on one block, and on none") {
   CHECK(x.size() == 0);
 }
 
-TEST_CASE("the AVX-512 and AVX2 Schur passes give bit-identical solutions to the portable one") {
-  // Each run is limited to one kernel level; a CPU without a level runs the next narrower one for it.
+TEST_CASE("the AVX-512 and AVX2 Schur passes and accumulation give bit-identical solutions to the portable ones") {
+  // Each run is limited to one kernel level; a CPU without a level runs the next narrower one for it. The
+  // accumulation's AVX-512 run sums (problem.hpp) take the two-row residuals: reprojections, object features.
   const std::vector<int> levels = {solver::detail::kSimdAvx512, solver::detail::kSimdAvx2, solver::detail::kSimdPortable};
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
   MESSAGE("this CPU has AVX-512F: " << bool(__builtin_cpu_supports("avx512f")) << ", AVX2: " << bool(__builtin_cpu_supports("avx2")));

@@ -23,6 +23,7 @@
 #include "dynavig/solver/loss.hpp"
 #include "dynavig/solver/manifold.hpp"
 #include "dynavig/solver/residual.hpp"
+#include "dynavig/solver/simd.hpp"
 
 namespace dynavig::solver {
 
@@ -358,9 +359,11 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
                    Scalar* g) const {
     constexpr int Tk = R::kTangentSizes[k];
     Eigen::Matrix<Scalar, Tk, 1> gk = Eigen::Matrix<Scalar, Tk, 1>::Zero();
-    for (int i = 0; i < count; ++i) {
-      const Scalar* base = storage + std::size_t(run[i]) * kStride;
-      gk.noalias() += JacobianMap<k>(base + M + kJacobianOffset[k]).transpose() * Eigen::Map<const Eigen::Matrix<Scalar, M, 1>>(base);
+    if (!run_sum_wide<Tk, 1>(run, count, storage, M + kJacobianOffset[k], 0, gk)) {
+      for (int i = 0; i < count; ++i) {
+        const Scalar* base = storage + std::size_t(run[i]) * kStride;
+        gk.noalias() += JacobianMap<k>(base + M + kJacobianOffset[k]).transpose() * Eigen::Map<const Eigen::Matrix<Scalar, M, 1>>(base);
+      }
     }
     const int row = layout.pose_offset[blocks_[std::size_t(run[0])][std::size_t(k)]];
     Eigen::Map<Eigen::Matrix<Scalar, Tk, 1>>(g + row) += gk;
@@ -382,7 +385,8 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     constexpr int Tm = R::kTangentSizes[m];
     // The upper part of a diagonal block's sum is left zero for M > 3 (H is read through its lower triangle).
     Eigen::Matrix<Scalar, Tk, Tm> sum = Eigen::Matrix<Scalar, Tk, Tm>::Zero();
-    for (int i = 0; i < count; ++i) {
+    const bool wide = run_sum_wide<Tk, Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum);
+    for (int i = 0; i < (wide ? 0 : count); ++i) {
       const Scalar* base = storage + std::size_t(run[i]) * kStride;
       const Eigen::Matrix<Scalar, Tk, M> JkT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
       const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
@@ -405,6 +409,59 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     Eigen::Map<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>> H_map(H, ld, ld);
     H_map.template block<Tk, Tm>(row, col) += sum;
   }
+
+  // sum = the run's sum of A^T B (A: M x Ta at a_offset, B: M x Tb at b_offset in each residual's storage, both
+  // row-major) on AVX-512F where the CPU has it (simd.hpp), for two-row residuals in double: column j in one
+  // vector, per residual a_0 b_0j + a_1 b_1j (a_i row i of A) added to it. These are the portable lazy product's
+  // operations per entry in its order (two terms have one order), without FMA (the explicit rounding, as in the
+  // Schur pass, solver.hpp), so the sums are bit-identical to it. False (nothing done) where it does not apply.
+  template <int Ta, int Tb>
+  static bool run_sum_wide(const int* run, int count, const Scalar* storage, int a_offset, int b_offset,
+                           Eigen::Matrix<Scalar, Ta, Tb>& sum) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (std::is_same_v<Scalar, double> && M == 2 && Ta <= 8 && Tb <= 8) {
+      if (detail::simd_level() < detail::kSimdAvx512) return false;
+      alignas(64) double columns[8 * Tb];  // whole vectors, then by entry into sum (whatever its storage order)
+      run_sum_avx512<Ta, Tb>(run, count, storage, a_offset, b_offset, columns);
+      for (int j = 0; j < Tb; ++j) {
+        for (int i = 0; i < Ta; ++i) sum(i, j) = columns[8 * j + i];
+      }
+      return true;
+    }
+#endif
+    (void)run, (void)count, (void)storage, (void)a_offset, (void)b_offset, (void)sum;
+    return false;
+  }
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+#if defined(__GNUC__) && !defined(__clang__)  // GCC bug 105593, as in solver.hpp
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+  template <int Ta, int Tb>
+  __attribute__((target("avx512f"))) static void run_sum_avx512(const int* run, int count, const double* storage,
+                                                                int a_offset, int b_offset, double* columns) {
+    constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+    const __mmask8 lanes = __mmask8((1u << Ta) - 1u);
+    __m512d acc[Tb];
+    for (int j = 0; j < Tb; ++j) acc[j] = _mm512_setzero_pd();
+    for (int i = 0; i < count; ++i) {
+      const double* base = storage + std::size_t(run[i]) * kStride;
+      const double* A = base + a_offset;
+      const double* B = base + b_offset;
+      const __m512d a0 = _mm512_maskz_loadu_pd(lanes, A), a1 = _mm512_maskz_loadu_pd(lanes, A + Ta);
+      for (int j = 0; j < Tb; ++j) {
+        const __m512d term = _mm512_add_round_pd(_mm512_mul_round_pd(a0, _mm512_set1_pd(B[j]), kRound),
+                                                 _mm512_mul_round_pd(a1, _mm512_set1_pd(B[Tb + j]), kRound), kRound);
+        acc[j] = _mm512_add_round_pd(acc[j], term, kRound);
+      }
+    }
+    for (int j = 0; j < Tb; ++j) _mm512_store_pd(columns + 8 * j, acc[j]);
+  }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+#endif
 
   // sum += JkT Jm column by column from column J on (contiguous axpys on the columns of JkT; as one product
   // Eigen would send these small sizes to its GEMM kernel, whose packing costs more than the product). kLower:
@@ -431,14 +488,18 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     if constexpr (R::kTangentSizes[k] == 3) {
       Eigen::Matrix<Scalar, 3, 3> V_sum = Eigen::Matrix<Scalar, 3, 3>::Zero();
       Eigen::Matrix<Scalar, 3, 1> gp_sum = Eigen::Matrix<Scalar, 3, 1>::Zero();
+      const bool wide = run_sum_wide<3, 3>(residuals, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[k], V_sum) &&
+                        run_sum_wide<3, 1>(residuals, count, storage, M + kJacobianOffset[k], 0, gp_sum);
       for (int i = 0; i < count; ++i) {
         const int l = residuals[i];
         const Scalar* base = storage + std::size_t(l) * kStride;
         Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
         // A local copy in the layout of the maps (as in add_run_block: stores into W could alias it).
         const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
-        V_sum.noalias() += JpT * JpT.transpose();
-        gp_sum.noalias() += JpT * r;
+        if (!wide) {
+          V_sum.noalias() += JpT * JpT.transpose();
+          gp_sum.noalias() += JpT * r;
+        }
         add_couplings<k>(l, layout, base, JpT, W, w_ld, std::make_integer_sequence<int, K>());
       }
       Eigen::Map<Eigen::Matrix<Scalar, 3, 3>>(V) += V_sum;

@@ -1,6 +1,6 @@
 #pragma once
 // Run-time SIMD dispatch of the solver's kernels (the Schur pass, solver.hpp; the supernodal factorisation,
-// supernodal.hpp) on GCC / Clang for x86; other architectures and compilers compile the portable kernels
+// supernodal.hpp; the accumulation's run sums, problem.hpp) on GCC / Clang for x86; other architectures and compilers compile the portable kernels
 // only. A build for AVX2 (-march=native) dispatches too. Every level computes the same operations per entry
 // in the same order (no FMA), so in a build for the x86-64 baseline the results are bit-identical whatever the
 // CPU (a build for a CPU with FMA lets the compiler contract the portable code); tests lower the limit to
