@@ -14,6 +14,7 @@
 #include "dynavig/io/kitti_calib.hpp"
 #include "dynavig/io/kitti_oxts.hpp"
 #include "dynavig/io/kitti_timestamps.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace dynavig::io;
@@ -21,9 +22,8 @@ using namespace dynavig::io;
 namespace {
 
 fs::path scratch() {
-  const fs::path d = fs::temp_directory_path() / ("dynavig_io_test_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static const dynavig::test::ScratchDir dir("io_test");  // removed at exit
+  return dir.dir;
 }
 std::string write(const std::string& name, const std::string& content) {
   const fs::path p = scratch() / name;

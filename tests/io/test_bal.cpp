@@ -15,6 +15,7 @@
 #include "dynavig/camera/snavely.hpp"
 #include "dynavig/io/bal.hpp"
 #include "dynavig/solver/solver.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace fs = std::filesystem;
 using dynavig::io::BalProblem;
@@ -25,9 +26,8 @@ using dynavig::solver::LinearSolverType;
 namespace {
 
 fs::path scratch() {
-  const fs::path d = fs::temp_directory_path() / ("dynavig_bal_test_" + std::to_string(::getpid()));
-  fs::create_directories(d);
-  return d;
+  static const dynavig::test::ScratchDir dir("bal_test");  // removed at exit
+  return dir.dir;
 }
 std::string write_file(const std::string& name, const std::string& content) {
   const fs::path p = scratch() / name;

@@ -17,6 +17,7 @@
 #include "dynavig/io/kitti_labels.hpp"
 #include "dynavig/io/kitti_timestamps.hpp"
 #include "dynavig/io/trajectory.hpp"
+#include "support/scratch_dir.hpp"
 
 namespace fs = std::filesystem;
 using namespace dynavig::io;
@@ -33,9 +34,8 @@ double peak_rss_mib() {
 }
 
 std::string write_scratch(const std::string& name, const std::string& content) {
-  const fs::path dir = fs::temp_directory_path() / ("dynavig_fuzz_regressions_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const fs::path p = dir / name;
+  static const dynavig::test::ScratchDir dir("fuzz_regressions");  // removed at exit
+  const fs::path p = dir.dir / name;
   std::ofstream(p, std::ios::binary) << content;
   return p.string();
 }
