@@ -8,8 +8,6 @@
 #include <fstream>
 #include <string>
 
-#include <unistd.h>
-
 #include "dynavig/io/imu_repair.hpp"
 #include "dynavig/io/kitti_calib.hpp"
 #include "dynavig/io/kitti_oxts.hpp"

@@ -10,8 +10,6 @@
 #include <fstream>
 #include <string>
 
-#include <unistd.h>
-
 #include "dynavig/camera/snavely.hpp"
 #include "dynavig/io/bal.hpp"
 #include "dynavig/solver/solver.hpp"

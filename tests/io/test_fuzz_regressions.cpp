@@ -9,7 +9,6 @@
 #include <string>
 
 #include <sys/resource.h>
-#include <unistd.h>
 
 #include "dynavig/io/bal.hpp"
 #include "dynavig/io/imu_repair.hpp"

@@ -385,23 +385,24 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     constexpr int Tm = R::kTangentSizes[m];
     // The upper part of a diagonal block's sum is left zero for M > 3 (H is read through its lower triangle).
     Eigen::Matrix<Scalar, Tk, Tm> sum = Eigen::Matrix<Scalar, Tk, Tm>::Zero();
-    const bool wide = run_sum_wide<Tk, Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum);
-    for (int i = 0; i < (wide ? 0 : count); ++i) {
-      const Scalar* base = storage + std::size_t(run[i]) * kStride;
-      const Eigen::Matrix<Scalar, Tk, M> JkT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
-      const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
-      // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part
-      // of a diagonal block included, in fewer instructions than column by column.
-      if constexpr (M <= 3) {
-        sum.noalias() += JkT.lazyProduct(Jm);
-      } else if constexpr (Tk == Tm) {
-        if (col == row) {
-          add_columns<Tk, Tm, true>(sum, JkT, Jm);
+    if (!run_sum_wide<Tk, Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum)) {
+      for (int i = 0; i < count; ++i) {
+        const Scalar* base = storage + std::size_t(run[i]) * kStride;
+        const Eigen::Matrix<Scalar, Tk, M> JkT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
+        const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
+        // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part
+        // of a diagonal block included, in fewer instructions than column by column.
+        if constexpr (M <= 3) {
+          sum.noalias() += JkT.lazyProduct(Jm);
+        } else if constexpr (Tk == Tm) {
+          if (col == row) {
+            add_columns<Tk, Tm, true>(sum, JkT, Jm);
+          } else {
+            add_columns<Tk, Tm, false>(sum, JkT, Jm);
+          }
         } else {
           add_columns<Tk, Tm, false>(sum, JkT, Jm);
         }
-      } else {
-        add_columns<Tk, Tm, false>(sum, JkT, Jm);
       }
     }
     // A fixed-size block of the column-major H: a Map of a 1 x n matrix would be row-major and walk the
@@ -494,7 +495,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
         const int l = residuals[i];
         const Scalar* base = storage + std::size_t(l) * kStride;
         Eigen::Map<const Eigen::Matrix<Scalar, M, 1>> r(base);
-        // A local copy in the layout of the maps (as in add_run_block: stores into W could alias it).
+        // A local copy in the layout of the maps: stores into W could alias the storage they read.
         const Eigen::Matrix<Scalar, 3, M> JpT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
         if (!wide) {
           V_sum.noalias() += JpT * JpT.transpose();
