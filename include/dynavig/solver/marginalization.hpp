@@ -55,8 +55,8 @@ class LinearPriorGroup final : public ResidualGroupBase<Scalar> {
   int num_blocks() const override { return int(ids_.size()); }
   int num_residuals() const override { return int(prior_.r0.size()); }
   int tangent_size(int k) const override { return prior_.tangent_sizes[k]; }
-  const int* block_ids(int) const override { return ids_.data(); }
-  int* w_slots(int) override { return slots_.data(); }
+  const int* block_table() const override { return ids_.data(); }
+  int* w_slot_table() override { return slots_.data(); }
   std::size_t storage_size() const override { return std::size_t(prior_.r0.size()); }
 
   Scalar evaluate(int begin, int end, const Scalar* const* values, const SystemLayout&, bool,

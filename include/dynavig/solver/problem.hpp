@@ -68,9 +68,12 @@ class ResidualGroupBase {
   virtual int size() const = 0;
   virtual int num_blocks() const = 0;
   virtual int num_residuals() const = 0;
-  virtual const int* block_ids(int l) const = 0;
-  // Slots of the pose-point coupling W for residual l (one per block, -1 where unused).
-  virtual int* w_slots(int l) = 0;
+  // The block ids of all residuals, residual l's num_blocks() at l * num_blocks(): loops over the structure
+  // make one virtual call per group, not per residual.
+  virtual const int* block_table() const = 0;
+  // The slots of the pose-point coupling W, laid out as block_table() (-1 where unused).
+  virtual int* w_slot_table() = 0;
+  const int* block_ids(int l) const { return block_table() + std::size_t(l) * std::size_t(num_blocks()); }
   // Scalars of workspace for the group's residuals and Jacobians; the caller (the solver) owns it, so a
   // solver kept across problems reuses it.
   virtual std::size_t storage_size() const = 0;
@@ -140,8 +143,9 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   int num_blocks() const override { return K; }
   int num_residuals() const override { return M; }
   int tangent_size(int k) const override { return R::kTangentSizes[k]; }
-  const int* block_ids(int l) const override { return blocks_[l].data(); }
-  int* w_slots(int l) override { return slots_[l].data(); }
+  // std::array<int, K> has no padding (asserted below): the vectors' elements are K ints each, back to back.
+  const int* block_table() const override { return reinterpret_cast<const int*>(blocks_.data()); }
+  int* w_slot_table() override { return reinterpret_cast<int*>(slots_.data()); }
 
   std::size_t storage_size() const override { return std::size_t(size()) * kStride + prepared_size(); }
 
@@ -526,6 +530,7 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
   std::vector<R> residuals_;
   std::vector<std::array<int, K>> blocks_;
   std::vector<std::array<int, K>> slots_;
+  static_assert(sizeof(std::array<int, K>) == K * sizeof(int), "block_table() reads the ids as one int array");
   std::vector<Loss<Scalar>> losses_;
   // Prepared blocks (residual.hpp): per residual its slot; per slot the residual whose prepare fills it.
   std::vector<int> prepared_slot_, slot_owner_;

@@ -304,6 +304,37 @@ class Solver {
     std::size_t packed_row;  // where its own packed row begins in packed_
   };
 
+  // Lists of items per key in one array, key i's at [begin[i], begin[i + 1]): filled by count(key) for every
+  // item, start(), then push(key, item) in the same order; or by appending key i's items and then setting
+  // begin[i + 1]. One allocation reused across solves, where a vector per key meant thousands.
+  template <typename T>
+  struct CompressedLists {
+    struct List {
+      const T* first;
+      const T* last;
+      const T* begin() const { return first; }
+      const T* end() const { return last; }
+      std::size_t size() const { return std::size_t(last - first); }
+      const T& operator[](std::size_t i) const { return first[i]; }
+    };
+    std::vector<int> begin;
+    std::vector<T> items;
+    std::vector<int> cursor;
+
+    void reset(int keys) { begin.assign(std::size_t(keys) + 1, 0); }
+    void count(int key) { ++begin[std::size_t(key) + 1]; }
+    void start() {
+      for (std::size_t i = 1; i < begin.size(); ++i) begin[i] += begin[i - 1];
+      items.resize(std::size_t(begin.back()));
+      cursor.assign(begin.begin(), begin.end() - 1);
+    }
+    void push(int key, const T& item) { items[std::size_t(cursor[std::size_t(key)]++)] = item; }
+    List list(int key) const {
+      const T* data = items.data();
+      return {data + begin[std::size_t(key)], data + begin[std::size_t(key) + 1]};
+    }
+  };
+
   static constexpr int kChunk = 64;
 
   bool linearize_at_current(Problem<Scalar>& problem, const SolverOptions& options) {
@@ -325,9 +356,9 @@ class Solver {
     std::vector<char> touched(nb, 0);
     for (int g = 0; g < problem.num_groups(); ++g) {
       const auto& group = problem.group(g);
-      for (int l = 0; l < group.size(); ++l) {
-        for (int k = 0; k < group.num_blocks(); ++k) touched[group.block_ids(l)[k]] = 1;
-      }
+      const int* ids = group.block_table();
+      const std::size_t count = std::size_t(group.size()) * std::size_t(group.num_blocks());
+      for (std::size_t i = 0; i < count; ++i) touched[ids[i]] = 1;
     }
     int offset = 0, points = 0, ambient_total = 0;
     ambient_offset_.assign(nb, 0);
@@ -349,37 +380,42 @@ class Solver {
     summary.reduced_size = offset;
     summary.num_points = points;
 
-    // Cleared, not reassigned: a Solver kept across solves (as the estimator keeps it) reuses the lists'
-    // memory instead of freeing and reallocating a few thousand of them per solve.
-    reset_lists(point_residuals_, points);
-    reset_lists(point_poses_, points);
-    reset_lists(pose_residuals_, nb);
-    reset_lists(pose_points_, nb);
     // The groups' residuals and Jacobians live in the solver's workspace (reused across solves).
     storage_begin_.assign(std::size_t(problem.num_groups()) + 1, 0);
     for (int g = 0; g < problem.num_groups(); ++g) {
       storage_begin_[std::size_t(g) + 1] = storage_begin_[std::size_t(g)] + problem.group(g).storage_size();
     }
     storage_.resize(storage_begin_.back());
-    for (int g = 0; g < problem.num_groups(); ++g) {
-      auto& group = problem.group(g);
-      group.prepare_accumulation(layout_);
-      for (int l = 0; l < group.size(); ++l) {
-        const int* ids = group.block_ids(l);
-        int point_slot = -1;
-        for (int k = 0; k < group.num_blocks(); ++k) {
-          if (layout_.point_index[ids[k]] >= 0) {
-            if (point_slot >= 0) return false;
-            point_slot = k;
+    // Each free block's residuals and each point's, counted in one pass over the residuals and filled in a
+    // second (in (group, index) order); a residual with two eliminated blocks is not a problem's.
+    pose_residuals_.reset(nb);
+    point_residuals_.reset(points);
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int g = 0; g < problem.num_groups(); ++g) {
+        auto& group = problem.group(g);
+        if (pass == 0) group.prepare_accumulation(layout_);
+        const int K = group.num_blocks();
+        const int* ids = group.block_table();
+        for (int l = 0; l < group.size(); ++l, ids += K) {
+          int point_slot = -1;
+          for (int k = 0; k < K; ++k) {
+            if (layout_.point_index[ids[k]] >= 0) {
+              if (point_slot >= 0) return false;
+              point_slot = k;
+            }
+            if (layout_.pose_offset[ids[k]] < 0) continue;
+            if (pass == 0) pose_residuals_.count(ids[k]);
+            if (pass == 1) pose_residuals_.push(ids[k], {g, l, k});
           }
-          if (layout_.pose_offset[ids[k]] >= 0) pose_residuals_[ids[k]].push_back({g, l, k});
+          if (point_slot < 0) continue;
+          const int p = layout_.point_index[ids[point_slot]];
+          if (pass == 0) point_residuals_.count(p);
+          if (pass == 1) point_residuals_.push(p, {g, l, point_slot});
         }
-        if (point_slot < 0) continue;
-        const int p = layout_.point_index[ids[point_slot]];
-        point_residuals_[p].push_back({g, l, point_slot});
-        for (int k = 0; k < group.num_blocks(); ++k) {
-          if (layout_.pose_offset[ids[k]] >= 0) point_poses_[p].push_back(ids[k]);
-        }
+      }
+      if (pass == 0) {
+        pose_residuals_.start();
+        point_residuals_.start();
       }
     }
     // Each point's poses, sorted by offset and unique, with the W slots of its residuals. A point's W is one
@@ -391,42 +427,64 @@ class Solver {
     point_run_begin_.assign(points + 1, 0);
     point_runs_.clear();
     point_run_residuals_.clear();
+    point_poses_.begin.assign(std::size_t(points) + 1, 0);
+    point_poses_.items.clear();
+    pose_points_.reset(nb);
     int w_total = 0;
     std::vector<int> w_row_of_block(std::size_t(nb), 0);  // per block: its first row in the current point's W
     for (int p = 0; p < points; ++p) {
       point_run_begin_[p] = int(point_runs_.size());
-      for (const ResidualRef& ref : point_residuals_[p]) {
+      const std::size_t poses_begin = point_poses_.items.size();
+      for (const ResidualRef& ref : point_residuals_.list(p)) {
         if (int(point_runs_.size()) == point_run_begin_[p] || point_runs_.back().group != ref.group || point_runs_.back().slot != ref.slot) {
           point_runs_.push_back({ref.group, ref.slot, int(point_run_residuals_.size()), 0});
         }
         ++point_runs_.back().count;
         point_run_residuals_.push_back(ref.index);
+        const auto& group = problem.group(ref.group);
+        const int K = group.num_blocks();
+        const int* ids = group.block_table() + std::size_t(ref.index) * std::size_t(K);
+        for (int k = 0; k < K; ++k) {
+          if (layout_.pose_offset[ids[k]] >= 0) point_poses_.items.push_back(ids[k]);
+        }
       }
-      auto& poses = point_poses_[p];
-      std::sort(poses.begin(), poses.end(),
+      const auto poses_first = point_poses_.items.begin() + std::ptrdiff_t(poses_begin);
+      std::sort(poses_first, point_poses_.items.end(),
                 [&](int a, int b) { return layout_.pose_offset[a] < layout_.pose_offset[b]; });
-      poses.erase(std::unique(poses.begin(), poses.end()), poses.end());
-      same_poses_as_previous_[std::size_t(p)] = p > 0 && poses == point_poses_[std::size_t(p) - 1];
+      point_poses_.items.erase(std::unique(poses_first, point_poses_.items.end()), point_poses_.items.end());
+      point_poses_.begin[std::size_t(p) + 1] = int(point_poses_.items.size());
+      const auto poses = point_poses_.list(p);
+      if (p > 0) {
+        const auto previous = point_poses_.list(p - 1);
+        same_poses_as_previous_[std::size_t(p)] = std::equal(poses.begin(), poses.end(), previous.begin(), previous.end());
+      }
       w_begin_[p] = w_total;
       const std::size_t entry_begin = point_entries_.size();
       point_entry_begin_[p] = int(entry_begin);
       int w_rows = 0;
-      for (std::size_t a = 0; a < poses.size(); ++a) {
-        const int t = problem.block(poses[a]).tangent;
-        pose_points_[poses[a]].push_back({p, int(a)});
-        point_entries_.push_back({layout_.pose_offset[poses[a]], t, w_rows, -1, -1, -1, 0});
+      for (int b : poses) {
+        const int t = problem.block(b).tangent;
+        pose_points_.count(b);
+        w_row_of_block[std::size_t(b)] = w_rows;
+        point_entries_.push_back({layout_.pose_offset[b], t, w_rows, -1, -1, -1, 0});
         w_rows += t;
       }
       w_total += 3 * w_rows;
-      for (std::size_t a = 0; a < poses.size(); ++a) w_row_of_block[std::size_t(poses[a])] = point_entries_[entry_begin + a].row;
-      for (const ResidualRef& ref : point_residuals_[p]) {
+      for (const ResidualRef& ref : point_residuals_.list(p)) {
         auto& group = problem.group(ref.group);
-        const int* ids = group.block_ids(ref.index);
-        int* slots = group.w_slots(ref.index);
-        for (int k = 0; k < group.num_blocks(); ++k) {
+        const int K = group.num_blocks();
+        const int* ids = group.block_table() + std::size_t(ref.index) * std::size_t(K);
+        int* slots = group.w_slot_table() + std::size_t(ref.index) * std::size_t(K);
+        for (int k = 0; k < K; ++k) {
           if (layout_.pose_offset[ids[k]] >= 0) slots[k] = w_begin_[p] + w_row_of_block[std::size_t(ids[k])];
         }
       }
+    }
+    // pose_points_ in point order, as the Schur pass and the pattern read it.
+    pose_points_.start();
+    for (int p = 0; p < points; ++p) {
+      int position = 0;
+      for (int b : point_poses_.list(p)) pose_points_.push(b, {p, position++});
     }
     w_begin_[points] = w_total;
     point_run_begin_[points] = int(point_runs_.size());
@@ -443,7 +501,7 @@ class Solver {
     // the pass's working set is the coupled part of S only.
     std::vector<int> coupled_rank(std::size_t(nb), -1);  // per block
     for (int p = 0; p < points; ++p) {
-      for (int b : point_poses_[std::size_t(p)]) coupled_rank[std::size_t(b)] = 0;
+      for (int b : point_poses_.list(p)) coupled_rank[std::size_t(b)] = 0;
     }
     coupled_offsets_.clear();
     for (int b : pose_blocks_) {  // in offset order
@@ -452,7 +510,7 @@ class Solver {
       coupled_offsets_.push_back(layout_.pose_offset[std::size_t(b)]);
     }
     for (int p = 0; p < points; ++p) {
-      const auto& poses = point_poses_[std::size_t(p)];
+      const auto poses = point_poses_.list(p);
       PointEntry* entries = point_entries_.data() + point_entry_begin_[p];
       const int count = int(poses.size());
       for (int a = 0; a < count; ++a) entries[a].rank = coupled_rank[std::size_t(poses[std::size_t(a)])];
@@ -476,8 +534,8 @@ class Solver {
     }
     row_work_.assign(pose_blocks_.size(), 0.0);
     for (std::size_t r = 0; r < pose_blocks_.size(); ++r) {
-      row_work_[r] = 1.0 + double(pose_residuals_[pose_blocks_[r]].size());
-      for (const PointLink& link : pose_points_[pose_blocks_[r]]) row_work_[r] += double(link.position + 1);
+      row_work_[r] = 1.0 + double(pose_residuals_.list(pose_blocks_[r]).size());
+      for (const PointLink& link : pose_points_.list(pose_blocks_[r])) row_work_[r] += double(link.position + 1);
     }
 
     const int n = offset;
@@ -518,12 +576,6 @@ class Solver {
 
     summary.linear_solver = make_linear_solver(problem, options);
     return true;
-  }
-
-  template <typename T>
-  static void reset_lists(std::vector<std::vector<T>>& lists, int count) {
-    lists.resize(std::size_t(count));
-    for (auto& list : lists) list.clear();
   }
 
   // The dense back end, factorising the free blocks that no point couples first (in offset order), then the
@@ -568,6 +620,12 @@ class Solver {
     // with a per-column stamp (no sort of the pairs with their repeats).
     std::vector<std::vector<int>> lower(num_pose);
     std::vector<int> stamp(num_pose, -1);
+    std::vector<const int*> tables(std::size_t(problem.num_groups()));  // the groups' block_table(), num_blocks()
+    std::vector<int> widths(std::size_t(problem.num_groups()));
+    for (int g = 0; g < problem.num_groups(); ++g) {
+      tables[std::size_t(g)] = problem.group(g).block_table();
+      widths[std::size_t(g)] = problem.group(g).num_blocks();
+    }
     double lower_entries = 0;  // scalar entries of S's lower triangle in the pattern
     for (int c = 0; c < num_pose; ++c) {
       auto mark = [&](int b) {
@@ -577,20 +635,19 @@ class Solver {
         lower[c].push_back(r);
       };
       const int bc = pose_blocks_[c];
-      for (const ResidualRef& ref : pose_residuals_[bc]) {
-        const auto& group = problem.group(ref.group);
-        const int* ids = group.block_ids(ref.index);
-        for (int k = 0; k < group.num_blocks(); ++k) {
+      for (const ResidualRef& ref : pose_residuals_.list(bc)) {
+        const int* ids = tables[std::size_t(ref.group)] + std::size_t(ref.index) * std::size_t(widths[std::size_t(ref.group)]);
+        for (int k = 0; k < widths[std::size_t(ref.group)]; ++k) {
           if (layout_.pose_offset[ids[k]] >= 0) mark(ids[k]);
         }
       }
       int previous = -2;
-      for (const PointLink& link : pose_points_[bc]) {  // in point order
+      for (const PointLink& link : pose_points_.list(bc)) {  // in point order
         // A point with the pose list of the one before it (an object's points) marks nothing new.
         const bool repeat = link.point == previous + 1 && same_poses_as_previous_[std::size_t(link.point)];
         previous = link.point;
         if (repeat) continue;
-        for (int b : point_poses_[std::size_t(link.point)]) mark(b);
+        for (int b : point_poses_.list(link.point)) mark(b);
       }
       std::sort(lower[c].begin(), lower[c].end());  // rank order is offset order
       for (int r : lower[c]) lower_entries += double(sizes[r]) * sizes[c];
@@ -1274,14 +1331,14 @@ class Solver {
   std::vector<int> pose_blocks_;
   std::vector<int> ambient_offset_;
   int num_points_ = 0;
-  std::vector<std::vector<ResidualRef>> point_residuals_;
+  CompressedLists<ResidualRef> point_residuals_;
   // Point p's residuals as runs of one group and point block (ResidualGroupBase::add_points), runs
   // point_run_begin_[p] .. point_run_begin_[p + 1] of point_runs_, their residuals in point_run_residuals_.
   std::vector<PointRun> point_runs_;
   std::vector<int> point_run_begin_, point_run_residuals_;
-  std::vector<std::vector<int>> point_poses_;
-  std::vector<std::vector<ResidualRef>> pose_residuals_;
-  std::vector<std::vector<PointLink>> pose_points_;
+  CompressedLists<int> point_poses_;  // per point: its free blocks, in offset order
+  CompressedLists<ResidualRef> pose_residuals_;  // per block
+  CompressedLists<PointLink> pose_points_;       // per block, in point order
   std::vector<int> w_begin_;
   std::vector<char> same_poses_as_previous_;  // per point: its pose list is point p - 1's
   std::vector<int> point_entry_begin_;
