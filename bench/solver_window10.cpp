@@ -33,10 +33,12 @@ constexpr int kIterations = 10;
 
 // warm: one Solver for all the samples, as a sliding-window caller keeps it (its buffers are reused; the
 // structure is analysed in every solve); cold: a new Solver per solve, allocating and first touching them.
+// simd_limit: the widest kernels the solver may take (simd.hpp), to time a CPU without AVX-512 or AVX2 on this one.
 void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
                  dynavig::solver::LinearSolverType linear_solver = dynavig::solver::LinearSolverType::kAuto,
-                 bool warm = true) {
+                 bool warm = true, int simd_limit = dynavig::solver::detail::kSimdAvx512) {
   const WindowProblem& w = window(keyframes, points_per_frame);
+  dynavig::solver::detail::simd_level_limit() = simd_limit;
   dynavig::solver::SolverSummary summary;
   dynavig::solver::Solver<double> kept;
   for (auto _ : state) {
@@ -52,6 +54,7 @@ void run_dynavig(benchmark::State& state, int keyframes, int points_per_frame,
     options.linear_solver = linear_solver;
     summary = warm ? kept.solve(problem, options) : dynavig::solver::Solver<double>().solve(problem, options);
   }
+  dynavig::solver::detail::simd_level_limit() = dynavig::solver::detail::kSimdAvx512;
   state.counters["final_cost"] = summary.final_cost;
   state.counters["iterations"] = summary.iterations;
   state.counters["successful_steps"] = summary.successful_steps;
@@ -118,6 +121,13 @@ void run_ceres(benchmark::State& state, int keyframes, int points_per_frame, cer
 BENCHMARK_CAPTURE(run_dynavig, dynavig, 10, 150)->Name("Window10/dynavig")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_dynavig, cold, 10, 150, dynavig::solver::LinearSolverType::kAuto, false)
     ->Name("Window10/dynavig_cold")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_dynavig, avx2, 10, 150, dynavig::solver::LinearSolverType::kAuto, true, dynavig::solver::detail::kSimdAvx2)
+    ->Name("Window10/dynavig_avx2")
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(run_dynavig, portable, 10, 150, dynavig::solver::LinearSolverType::kAuto, true,
+                  dynavig::solver::detail::kSimdPortable)
+    ->Name("Window10/dynavig_portable")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(run_dynavig, dense, 10, 150, dynavig::solver::LinearSolverType::kDense)
     ->Name("Window10/dynavig_dense")->Unit(benchmark::kMillisecond);

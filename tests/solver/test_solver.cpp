@@ -457,7 +457,8 @@ TEST_CASE("the supernodal back end on one block, and on none") {
 
 TEST_CASE("the AVX-512 and AVX2 Schur passes and accumulation give bit-identical solutions to the portable ones") {
   // Each run is limited to one kernel level; a CPU without a level runs the next narrower one for it. The
-  // accumulation's AVX-512 run sums (problem.hpp) take the two-row residuals: reprojections, object features.
+  // accumulation's AVX-512 run sums (problem.hpp) take the two-row residuals (reprojections, object features)
+  // and those of more than three rows (the window's IMU and object dynamics factors, the odd scene's pairs).
   const std::vector<int> levels = {solver::detail::kSimdAvx512, solver::detail::kSimdAvx2, solver::detail::kSimdPortable};
 #if DYNAVIG_SOLVER_AVX2_DISPATCH
   MESSAGE("this CPU has AVX-512F: " << bool(__builtin_cpu_supports("avx512f")) << ", AVX2: " << bool(__builtin_cpu_supports("avx2")));
@@ -524,7 +525,7 @@ TEST_CASE("the AVX-512 and AVX2 Schur passes and accumulation give bit-identical
   };
   same_as_portable(ba_results, &BAState::cameras, &BAState::points);
   using WindowState = test::WindowProblem::State;
-  same_as_portable(window_results, &WindowState::poses, &WindowState::object_poses, &WindowState::scales,
+  same_as_portable(window_results, &WindowState::poses, &WindowState::speed_biases, &WindowState::object_poses, &WindowState::scales,
                    &WindowState::object_points, &WindowState::points);
   same_as_portable(odd_results, &OddSizedScene::points, &OddSizedScene::twos, &OddSizedScene::fours, &OddSizedScene::fives,
                    &OddSizedScene::sixes, &OddSizedScene::nines);

@@ -363,7 +363,9 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
                    Scalar* g) const {
     constexpr int Tk = R::kTangentSizes[k];
     Eigen::Matrix<Scalar, Tk, 1> gk = Eigen::Matrix<Scalar, Tk, 1>::Zero();
-    if (!run_sum_wide<Tk, 1>(run, count, storage, M + kJacobianOffset[k], 0, gk)) {
+    if constexpr (M > 3) {
+      run_sum_rows<Tk, 1, false>(run, count, storage, M + kJacobianOffset[k], 0, gk);
+    } else if (!run_sum_wide<Tk, 1>(run, count, storage, M + kJacobianOffset[k], 0, gk)) {
       for (int i = 0; i < count; ++i) {
         const Scalar* base = storage + std::size_t(run[i]) * kStride;
         gk.noalias() += JacobianMap<k>(base + M + kJacobianOffset[k]).transpose() * Eigen::Map<const Eigen::Matrix<Scalar, M, 1>>(base);
@@ -387,26 +389,21 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     if (col < 0 || col > row) return;
     constexpr int Tk = R::kTangentSizes[k];
     constexpr int Tm = R::kTangentSizes[m];
-    // The upper part of a diagonal block's sum is left zero for M > 3 (H is read through its lower triangle).
     Eigen::Matrix<Scalar, Tk, Tm> sum = Eigen::Matrix<Scalar, Tk, Tm>::Zero();
-    if (!run_sum_wide<Tk, Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum)) {
+    if constexpr (M > 3) {
+      // The upper part of a diagonal block's sum may be left zero (H is read through its lower triangle).
+      if (col == row) {
+        run_sum_rows<Tk, Tm, Tk == Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum);
+      } else {
+        run_sum_rows<Tk, Tm, false>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum);
+      }
+    } else if (!run_sum_wide<Tk, Tm>(run, count, storage, M + kJacobianOffset[k], M + kJacobianOffset[m], sum)) {
+      // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part
+      // of a diagonal block included.
       for (int i = 0; i < count; ++i) {
         const Scalar* base = storage + std::size_t(run[i]) * kStride;
         const Eigen::Matrix<Scalar, Tk, M> JkT = JacobianMap<k>(base + M + kJacobianOffset[k]).transpose();
-        const Eigen::Matrix<Scalar, M, Tm> Jm = JacobianMap<m>(base + M + kJacobianOffset[m]);
-        // Few residual rows (reprojections: 2): the whole block as one coefficient-wise product, the upper part
-        // of a diagonal block included, in fewer instructions than column by column.
-        if constexpr (M <= 3) {
-          sum.noalias() += JkT.lazyProduct(Jm);
-        } else if constexpr (Tk == Tm) {
-          if (col == row) {
-            add_columns<Tk, Tm, true>(sum, JkT, Jm);
-          } else {
-            add_columns<Tk, Tm, false>(sum, JkT, Jm);
-          }
-        } else {
-          add_columns<Tk, Tm, false>(sum, JkT, Jm);
-        }
+        sum.noalias() += JkT.lazyProduct(JacobianMap<m>(base + M + kJacobianOffset[m]));
       }
     }
     // A fixed-size block of the column-major H: a Map of a 1 x n matrix would be row-major and walk the
@@ -468,18 +465,78 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 #endif
 #endif
 
-  // sum += JkT Jm column by column from column J on (contiguous axpys on the columns of JkT; as one product
-  // Eigen would send these small sizes to its GEMM kernel, whose packing costs more than the product). kLower:
-  // rows j.. of column j only, for a diagonal block.
-  template <int Tk, int Tm, bool kLower, int J = 0>
-  static EIGEN_ALWAYS_INLINE void add_columns(Eigen::Matrix<Scalar, Tk, Tm>& sum, const Eigen::Matrix<Scalar, Tk, M>& JkT,
-                                              const Eigen::Matrix<Scalar, M, Tm>& Jm) {
-    if constexpr (J < Tm) {
-      constexpr int first = kLower ? J : 0;
-      sum.col(J).template tail<Tk - first>().noalias() += JkT.template bottomRows<Tk - first>() * Jm.col(J);
-      add_columns<Tk, Tm, kLower, J + 1>(sum, JkT, Jm);
+  // sum = the run's sum of A^T B (A: M x Ta at a_offset, B: M x Tb at b_offset in each residual's storage, both
+  // row-major) for residuals of more than three rows: per residual and entry, the rows' products added in row
+  // order, the total then added to the entry's sum; kLower: the entries on and below the diagonal only (the
+  // other ones stay zero). On AVX-512F (double, Ta <= 16) a column of A^T B is one or two vectors, computed
+  // with the same operations in the same order without FMA (as run_sum_wide): bit-identical.
+  template <int Ta, int Tb, bool kLower>
+  static void run_sum_rows(const int* run, int count, const Scalar* storage, int a_offset, int b_offset,
+                           Eigen::Matrix<Scalar, Ta, Tb>& sum) {
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+    if constexpr (std::is_same_v<Scalar, double> && Ta <= 16) {
+      if (detail::simd_level() >= detail::kSimdAvx512) {
+        alignas(64) double columns[16 * Tb];
+        run_sum_rows_avx512<Ta, Tb>(run, count, storage, a_offset, b_offset, columns);
+        for (int j = 0; j < Tb; ++j) {
+          for (int i = kLower ? j : 0; i < Ta; ++i) sum(i, j) = columns[16 * j + i];
+        }
+        return;
+      }
+    }
+#endif
+    for (int i = 0; i < count; ++i) {
+      const Scalar* A = storage + std::size_t(run[i]) * kStride + a_offset;
+      const Scalar* B = storage + std::size_t(run[i]) * kStride + b_offset;
+      for (int j = 0; j < Tb; ++j) {
+        Scalar t[Ta];  // the entries of column j, each summed over the rows in order
+        for (int a = kLower ? j : 0; a < Ta; ++a) t[a] = A[a] * B[j];
+        for (int c = 1; c < M; ++c) {
+          for (int a = kLower ? j : 0; a < Ta; ++a) t[a] += A[c * Ta + a] * B[c * Tb + j];
+        }
+        for (int a = kLower ? j : 0; a < Ta; ++a) sum(a, j) += t[a];
+      }
     }
   }
+#if DYNAVIG_SOLVER_AVX2_DISPATCH
+#if defined(__GNUC__) && !defined(__clang__)  // GCC bug 105593, as in solver.hpp
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+  // Column j of A^T B in columns[16 j .. 16 j + Ta) (the sums over the run kept there, the residual's in registers).
+  template <int Ta, int Tb>
+  __attribute__((target("avx512f"))) static void run_sum_rows_avx512(const int* run, int count, const double* storage,
+                                                                     int a_offset, int b_offset, double* columns) {
+    constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+    constexpr int kHalves = Ta > 8 ? 2 : 1;
+    const __mmask8 lanes[2] = {__mmask8(Ta >= 8 ? 0xffu : (1u << Ta) - 1u), __mmask8(Ta > 8 ? (1u << (Ta - 8)) - 1u : 0u)};
+    for (int j = 0; j < 2 * Tb; ++j) _mm512_store_pd(columns + 8 * j, _mm512_setzero_pd());
+    for (int i = 0; i < count; ++i) {
+      const double* A = storage + std::size_t(run[i]) * kStride + a_offset;
+      const double* B = storage + std::size_t(run[i]) * kStride + b_offset;
+      __m512d t[Tb][kHalves];
+      for (int c = 0; c < M; ++c) {
+        for (int h = 0; h < kHalves; ++h) {
+          const __m512d a = _mm512_maskz_loadu_pd(lanes[h], A + c * Ta + 8 * h);
+          for (int j = 0; j < Tb; ++j) {
+            const __m512d product = _mm512_mul_round_pd(a, _mm512_set1_pd(B[c * Tb + j]), kRound);
+            t[j][h] = c == 0 ? product : _mm512_add_round_pd(t[j][h], product, kRound);
+          }
+        }
+      }
+      for (int j = 0; j < Tb; ++j) {
+        for (int h = 0; h < kHalves; ++h) {
+          double* column = columns + 16 * j + 8 * h;
+          _mm512_store_pd(column, _mm512_add_round_pd(_mm512_load_pd(column), t[j][h], kRound));
+        }
+      }
+    }
+  }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+#endif
 
   template <int... ms>
   void dispatch_points(const int* residuals, int count, int k, const SystemLayout& layout, const Scalar* storage,

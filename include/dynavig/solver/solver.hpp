@@ -617,9 +617,11 @@ class Solver {
       sizes[r] = problem.block(pose_blocks_[r]).tangent;
     }
     // lower[c]: the row blocks r >= c coupled to column block c by a residual or a shared point, found
-    // with a per-column stamp (no sort of the pairs with their repeats).
+    // with a per-column stamp (no sort of the pairs with their repeats); by_residual[c]: per entry, whether a
+    // residual couples them (H has terms there).
     std::vector<std::vector<int>> lower(num_pose);
-    std::vector<int> stamp(num_pose, -1);
+    std::vector<std::vector<char>> by_residual(num_pose);
+    std::vector<int> stamp(num_pose, -1), residual_stamp(num_pose, -1);
     std::vector<const int*> tables(std::size_t(problem.num_groups()));  // the groups' block_table(), num_blocks()
     std::vector<int> widths(std::size_t(problem.num_groups()));
     for (int g = 0; g < problem.num_groups(); ++g) {
@@ -641,6 +643,7 @@ class Solver {
           if (layout_.pose_offset[ids[k]] >= 0) mark(ids[k]);
         }
       }
+      for (int r : lower[c]) residual_stamp[r] = c;
       int previous = -2;
       for (const PointLink& link : pose_points_.list(bc)) {  // in point order
         // A point with the pose list of the one before it (an object's points) marks nothing new.
@@ -650,6 +653,7 @@ class Solver {
         for (int b : point_poses_.list(link.point)) mark(b);
       }
       std::sort(lower[c].begin(), lower[c].end());  // rank order is offset order
+      for (int r : lower[c]) by_residual[c].push_back(residual_stamp[r] == c);
       for (int r : lower[c]) lower_entries += double(sizes[r]) * sizes[c];
       lower_entries -= 0.5 * sizes[c] * (sizes[c] - 1);  // the diagonal block's upper part
     }
@@ -665,7 +669,7 @@ class Solver {
       type = LinearSolverType::kSupernodal;
 #endif
     }
-    record_pattern(offsets, sizes, lower);
+    record_pattern(offsets, sizes, lower, by_residual);
 #ifndef DYNAVIG_HAVE_CHOLMOD
     if (type == LinearSolverType::kCholmod) type = LinearSolverType::kSimplicial;
 #endif
@@ -691,18 +695,20 @@ class Solver {
   }
 
   // pattern_ by row blocks from the per-column lists of make_linear_solver.
-  void record_pattern(const std::vector<int>& offsets, const std::vector<int>& sizes, const std::vector<std::vector<int>>& lower) {
+  void record_pattern(const std::vector<int>& offsets, const std::vector<int>& sizes, const std::vector<std::vector<int>>& lower,
+                      const std::vector<std::vector<char>>& by_residual) {
     const std::size_t num_pose = offsets.size();
-    std::vector<std::vector<int>> columns(num_pose);  // per row block: its column blocks, increasing
+    // Per row block: its column blocks, increasing, and whether a residual couples them.
+    std::vector<std::vector<std::pair<int, bool>>> columns(num_pose);
     for (std::size_t c = 0; c < num_pose; ++c) {
-      for (int r : lower[c]) columns[std::size_t(r)].push_back(int(c));
+      for (std::size_t e = 0; e < lower[c].size(); ++e) columns[std::size_t(lower[c][e])].push_back({int(c), bool(by_residual[c][e])});
     }
     pattern_row_begin_.assign(num_pose + 1, 0);
     for (std::size_t r = 0; r < num_pose; ++r) {
       const auto ra = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), offsets[r]);
       const bool row_coupled = ra != coupled_offsets_.end() && *ra == offsets[r];
-      for (int c : columns[r]) {
-        PatternBlock b{offsets[r], offsets[std::size_t(c)], sizes[r], sizes[std::size_t(c)], kNotPacked, 0};
+      for (const auto& [c, in_h] : columns[r]) {
+        PatternBlock b{offsets[r], offsets[std::size_t(c)], sizes[r], sizes[std::size_t(c)], in_h, kNotPacked, 0};
         const auto rc = std::lower_bound(coupled_offsets_.begin(), coupled_offsets_.end(), b.col);
         if (row_coupled && rc != coupled_offsets_.end() && *rc == b.col) {
           const std::size_t rank = std::size_t(ra - coupled_offsets_.begin());
@@ -762,6 +768,7 @@ class Solver {
         const int lo = bounds[std::size_t(part)], hi = bounds[std::size_t(part) + 1];
         if (sparse_pattern()) {
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
+            if (!b.in_h) return;
             for (int j = 0; j < b.cols; ++j) std::fill_n(H_.data() + b.row + std::size_t(b.col + j) * std::size_t(n), b.rows, Scalar(0));
           });
           g_pose_.segment(lo, hi - lo).setZero();
@@ -839,10 +846,15 @@ class Solver {
         if (sparse_pattern()) {
           // H + lambda D of the pattern's blocks in rows [lo, hi), into packed_ for the blocks the pass updates,
           // into S for the others; nothing reads S outside the pattern (reduced_system copies the pattern out).
+          // Blocks coupled by points only are zero in H (accumulate leaves them unwritten).
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
             const Scalar* src = H_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
             if (b.packed != kNotPacked) {
-              copy_block(src, 1, ld, b.rows, b.cols, packed_.data() + b.packed, b.packed_ld, 1);
+              if (b.in_h) {
+                copy_block(src, 1, ld, b.rows, b.cols, packed_.data() + b.packed, b.packed_ld, 1);
+              } else {
+                for (int i = 0; i < b.rows; ++i) std::fill_n(packed_.data() + b.packed + std::size_t(i) * std::size_t(b.packed_ld), b.cols, Scalar(0));
+              }
             } else {
               copy_block(src, 1, ld, b.rows, b.cols, S_.data() + b.row + std::size_t(b.col) * std::size_t(ld), 1, ld);
             }
@@ -1358,6 +1370,7 @@ class Solver {
   static constexpr std::size_t kNotPacked = std::size_t(-1);
   struct PatternBlock {
     int row, col, rows, cols;  // offsets and sizes
+    bool in_h;                 // a residual couples its blocks (else H is zero there, and never written)
     std::size_t packed;        // where the Schur pass accumulates it in packed_ (kNotPacked: no point couples it)
     int packed_ld;             // there, row-major: the leading dimension of its packed row
   };
