@@ -434,37 +434,6 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
     (void)run, (void)count, (void)storage, (void)a_offset, (void)b_offset, (void)sum;
     return false;
   }
-#if DYNAVIG_SOLVER_AVX2_DISPATCH
-#if defined(__GNUC__) && !defined(__clang__)  // GCC bug 105593, as in solver.hpp
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-  template <int Ta, int Tb>
-  __attribute__((target("avx512f"))) static void run_sum_avx512(const int* run, int count, const double* storage,
-                                                                int a_offset, int b_offset, double* columns) {
-    constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
-    const __mmask8 lanes = __mmask8((1u << Ta) - 1u);
-    __m512d acc[Tb];
-    for (int j = 0; j < Tb; ++j) acc[j] = _mm512_setzero_pd();
-    for (int i = 0; i < count; ++i) {
-      const double* base = storage + std::size_t(run[i]) * kStride;
-      const double* A = base + a_offset;
-      const double* B = base + b_offset;
-      const __m512d a0 = _mm512_maskz_loadu_pd(lanes, A), a1 = _mm512_maskz_loadu_pd(lanes, A + Ta);
-      for (int j = 0; j < Tb; ++j) {
-        const __m512d term = _mm512_add_round_pd(_mm512_mul_round_pd(a0, _mm512_set1_pd(B[j]), kRound),
-                                                 _mm512_mul_round_pd(a1, _mm512_set1_pd(B[Tb + j]), kRound), kRound);
-        acc[j] = _mm512_add_round_pd(acc[j], term, kRound);
-      }
-    }
-    for (int j = 0; j < Tb; ++j) _mm512_store_pd(columns + 8 * j, acc[j]);
-  }
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic pop
-#endif
-#endif
-
   // sum = the run's sum of A^T B (A: M x Ta at a_offset, B: M x Tb at b_offset in each residual's storage, both
   // row-major) for residuals of more than three rows: per residual and entry, the rows' products added in row
   // order, the total then added to the entry's sum; kLower: the entries on and below the diagonal only (the
@@ -504,14 +473,37 @@ class ResidualGroup final : public ResidualGroupBase<typename R::Scalar> {
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-  // Column j of A^T B in columns[16 j .. 16 j + Ta) (the sums over the run kept there, the residual's in registers).
+  template <int Ta, int Tb>
+  __attribute__((target("avx512f"))) static void run_sum_avx512(const int* run, int count, const double* storage,
+                                                                int a_offset, int b_offset, double* columns) {
+    constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
+    const __mmask8 lanes = __mmask8((1u << Ta) - 1u);
+    __m512d acc[Tb];
+    for (int j = 0; j < Tb; ++j) acc[j] = _mm512_setzero_pd();
+    for (int i = 0; i < count; ++i) {
+      const double* base = storage + std::size_t(run[i]) * kStride;
+      const double* A = base + a_offset;
+      const double* B = base + b_offset;
+      const __m512d a0 = _mm512_maskz_loadu_pd(lanes, A), a1 = _mm512_maskz_loadu_pd(lanes, A + Ta);
+      for (int j = 0; j < Tb; ++j) {
+        const __m512d term = _mm512_add_round_pd(_mm512_mul_round_pd(a0, _mm512_set1_pd(B[j]), kRound),
+                                                 _mm512_mul_round_pd(a1, _mm512_set1_pd(B[Tb + j]), kRound), kRound);
+        acc[j] = _mm512_add_round_pd(acc[j], term, kRound);
+      }
+    }
+    for (int j = 0; j < Tb; ++j) _mm512_store_pd(columns + 8 * j, acc[j]);
+  }
+  // run_sum_rows on AVX-512F: column j of A^T B in columns[16 j .. 16 j + Ta) (the run's sums kept there, a
+  // residual's in registers).
   template <int Ta, int Tb>
   __attribute__((target("avx512f"))) static void run_sum_rows_avx512(const int* run, int count, const double* storage,
                                                                      int a_offset, int b_offset, double* columns) {
     constexpr int kRound = _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC;
     constexpr int kHalves = Ta > 8 ? 2 : 1;
     const __mmask8 lanes[2] = {__mmask8(Ta >= 8 ? 0xffu : (1u << Ta) - 1u), __mmask8(Ta > 8 ? (1u << (Ta - 8)) - 1u : 0u)};
-    for (int j = 0; j < 2 * Tb; ++j) _mm512_store_pd(columns + 8 * j, _mm512_setzero_pd());
+    for (int j = 0; j < Tb; ++j) {
+      for (int h = 0; h < kHalves; ++h) _mm512_store_pd(columns + 16 * j + 8 * h, _mm512_setzero_pd());
+    }
     for (int i = 0; i < count; ++i) {
       const double* A = storage + std::size_t(run[i]) * kStride + a_offset;
       const double* B = storage + std::size_t(run[i]) * kStride + b_offset;

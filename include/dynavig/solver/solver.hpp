@@ -540,7 +540,8 @@ class Solver {
 
     const int n = offset;
     // No stage reads what an earlier solve of the same size left in H_ and S_: the dense back end's stages
-    // rewrite their whole lower triangles, the sparse ones' every block of the pattern they read.
+    // rewrite their whole lower triangles, the sparse ones' every block of the pattern they read (of H_, the
+    // blocks a residual couples: PatternBlock::in_h).
     if (H_.rows() != n) {
       H_.setZero(n, n);
       S_.setZero(n, n);
@@ -846,7 +847,8 @@ class Solver {
         if (sparse_pattern()) {
           // H + lambda D of the pattern's blocks in rows [lo, hi), into packed_ for the blocks the pass updates,
           // into S for the others; nothing reads S outside the pattern (reduced_system copies the pattern out).
-          // Blocks coupled by points only are zero in H (accumulate leaves them unwritten).
+          // H has no terms on the blocks coupled by points only: accumulate leaves H_ there unwritten (it holds
+          // whatever an earlier pattern left), and they start from zero here.
           for_each_pattern_block_in(lo, hi, [&](const PatternBlock& b) {
             const Scalar* src = H_.data() + b.row + std::size_t(b.col) * std::size_t(ld);
             if (b.packed != kNotPacked) {
@@ -1370,7 +1372,7 @@ class Solver {
   static constexpr std::size_t kNotPacked = std::size_t(-1);
   struct PatternBlock {
     int row, col, rows, cols;  // offsets and sizes
-    bool in_h;                 // a residual couples its blocks (else H is zero there, and never written)
+    bool in_h;                 // a residual couples its blocks (else H has no terms there: H_ is neither written nor read)
     std::size_t packed;        // where the Schur pass accumulates it in packed_ (kNotPacked: no point couples it)
     int packed_ld;             // there, row-major: the leading dimension of its packed row
   };
