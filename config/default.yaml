@@ -313,6 +313,11 @@ objects:
   revive_gate: 5.0
   # keyframes in a row for revive_gate; >= 1
   revive_keyframes: 2
+  # a static object's pose re-fitted after each solve to its boxes since its confirmation and the window's
+  # information then, at the confirmation's scale (false: held as confirmed)
+  refine_static: true
+  # newest boxes of a static object kept for refine_static; >= 1
+  static_max_views: 30
   # moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)
   ground_contact: true
   # the camera's pitch error against the road, rad: the ground contact's deviation grows by it times the

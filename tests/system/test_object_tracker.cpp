@@ -226,6 +226,45 @@ TEST_CASE("a parked car becomes static and its points go to the map") {
   CHECK(e.metrics.ate.rmse < 1.5);
 }
 
+TEST_CASE("a car parked far ahead: its held pose refined by the boxes seen after its confirmation") {
+  // Parked 70 m ahead, 3.5 m right; the weaving ego closes to ~20 m in 8 s. Held as confirmed (refine_static
+  // off), the track keeps the depth error it had at 60-70 m, and nearer boxes then miss the held pose by more
+  // than revive_gate: the parked car is revived (falsely) and tracked as moving. Refined, the boxes seen since
+  // move the pose. Over three noise seeds (measured: held 2.445 / 0.216 / 0.025 m, revived in seeds 1 and 2;
+  // refined 1.505 / 0.170 / 0.290 m, revived in seed 1; seed 3's refined pose follows the boxes at its held scale,
+  // 0.8% low): the sum of the ATE over the last 3 s (the car 20-40 m away) falls, and fewer runs revive it.
+  const auto scene = lane_car_scene(70.0, sim::Profile(0.0));
+  test::RunSpec spec;
+  spec.frames = 80;
+  double ate_sum[2] = {0, 0};
+  int revived[2] = {0, 0};
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    spec.seed = seed;
+    double ate[2] = {0, 0};
+    for (int refine = 0; refine < 2; ++refine) {
+      auto options = options_for(scene, system::ObjectMotionModel::kDynamics);
+      options.refine_static = refine == 1;
+      const auto result = test::run_tracker(scene, options, spec);
+      REQUIRE(result.estimates.count(1));
+      const auto& est = result.estimates.at(1);
+      CHECK(result.all_finite);
+      CHECK(result.failed_solves == 0);
+      std::vector<system::ObjectEstimate> late;
+      for (const auto& e : est) {
+        if (e.t >= spec.t0 + spec.dt * spec.frames - 3.0) late.push_back(e);
+      }
+      REQUIRE(late.size() >= 10);
+      ate[refine] = test::track_errors(scene, scene.objects[0], late, 1.52).metrics.ate.rmse;
+      ate_sum[refine] += ate[refine];
+      revived[refine] += !result.revoked.empty();
+    }
+    std::printf("parked car 70 m ahead, seed %u: ATE of the last 3 s %.3f m held, %.3f m refined\n", seed, ate[0], ate[1]);
+  }
+  std::printf("parked car 70 m ahead: revived (falsely) in %d of 3 runs held, %d refined\n", revived[0], revived[1]);
+  CHECK(ate_sum[1] < ate_sum[0]);
+  CHECK(revived[1] < revived[0]);
+}
+
 TEST_CASE("a car that stands and then drives off: static, then moving again (revival)") {
   // Standing 45 m ahead, 3.5 m right, until t = 2 s, then off at 2 m/s^2 along the ego's road; the ego brakes and
   // weaves behind it. The car must be confirmed static while it stands (static_confirm keyframes still), be

@@ -309,6 +309,10 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
           "a static object whose box is off by more than this many sigmas in revive_keyframes keyframes in a row "
           "moves again");
   v.value("revive_keyframes", o.revive_keyframes, at_least(1), "keyframes in a row for revive_gate");
+  v.value("refine_static", o.refine_static, any_value(),
+          "a static object's pose re-fitted after each solve to its boxes since its confirmation and the window's "
+          "information then, at the confirmation's scale (false: held as confirmed)");
+  v.value("static_max_views", o.static_max_views, at_least(1), "newest boxes of a static object kept for refine_static");
   v.value("ground_contact", o.ground_contact, any_value(),
           "moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)");
   v.value("ground_sigma_pitch", o.ground_sigma_pitch, non_negative(),

@@ -39,9 +39,17 @@
 //   features; an object not classified moving whose estimated speed stays below still_speed for
 //   static_confirm keyframes becomes static: its velocities are set to zero and held, its points
 //   (triangulated as static, else from the estimate) are handed to the map with their observations, and
-//   from then on the map owns those features: the object's pose is held and it adds no factors. Its box
-//   is still checked against the held pose; revive_keyframes boxes in a row off by more than revive_gate
-//   sigmas make it moving again: its features are revoked from the map and re-initialised.
+//   from then on the map owns those features and the object adds no factors to the window. Each new box
+//   is checked against the held pose; revive_keyframes boxes in a row off by more than revive_gate sigmas
+//   make it moving again: its features are revoked from the map and re-initialised. With refine_static,
+//   the window's information on the held pose and the scale at the confirmation (the track's factors,
+//   features and motion included, marginalised onto the newest pose and the scale, body poses held) becomes
+//   a linear prior, and after each solve the held pose is re-fitted to it, to the boxes seen since (those
+//   within revive_gate, the newest static_max_views, each with the body pose it was seen from) and to the
+//   ground contact, at the scale of the confirmation: a car confirmed static far away no longer keeps the
+//   depth error of its confirmation while the ego drives up to it. The scale stays held because the boxes
+//   of a static object move it along the held yaw's error (docs/objects.md: a parked car of scale 0.954
+//   went 0.987 -> 1.032 with a yaw 0.3 rad off).
 // - Scale held: when the camera travels less than min_baseline over the window, depth (hence the scale)
 //   is unobservable from the features (DESIGN §4); the scale block is then constant and keeps its value
 //   (which its prior keeps near 1), instead of drifting along the gauge.
@@ -78,6 +86,7 @@
 #include "dynavig/solver/manifold.hpp"
 #include "dynavig/solver/marginalization.hpp"
 #include "dynavig/solver/problem.hpp"
+#include "dynavig/solver/solver.hpp"
 
 namespace dynavig::system {
 
@@ -155,6 +164,10 @@ struct ObjectTrackerOptions {
   int align_states = 5;
   double revive_gate = 5.0;
   int revive_keyframes = 2;
+  // A static object's pose re-fitted after each solve to the boxes since its confirmation (the newest
+  // static_max_views of them) and the window's information at the confirmation (lifecycle above).
+  bool refine_static = true;
+  int static_max_views = 30;
   // Ground contact (object/ground_factor.hpp): each moving object's box bottom on the road the ego has driven
   // (object/road_surface.hpp: the keyframes' body poses, the window's and those that left it).
   bool ground_contact = true;
@@ -239,14 +252,16 @@ class ObjectTracker {
 
   // After the solve: restores non-finite objects, runs the classifier, switches models, hands off points.
   void update() {
+    const object::RoadSurface<double> road = road_now();
     for (auto& [id, track] : tracks_) {
       if (!finite(track)) restore(track, track.snapshot);
       reset_stray_points(track);
       if (track.status == ObjectStatus::kStatic) {
-        check_revival(track);
+        const bool box_fits = check_revival(track);
+        if (track.status == ObjectStatus::kStatic && track.static_prior) refine_static(track, box_fits, road);
       } else {
         align_yaw(track);
-        check_static(track);
+        check_static(track, road);
       }
     }
   }
@@ -344,6 +359,13 @@ class ObjectTracker {
     SE3d T_NC;
     ObjectObservation obs;
   };
+  // A box of a static object, with the body pose (solver::PoseManifold's [p_NB, q_NB]) it was seen from: the
+  // window's current estimate while its keyframe is in the window, the last one after it left.
+  struct StaticView {
+    int frame = 0;
+    std::array<double, 7> body_pose{};
+    object::NormalizedBox<double> box;
+  };
   struct Snapshot {
     std::vector<std::array<double, 4>> x, v;
     double scale = 1;
@@ -359,6 +381,11 @@ class ObjectTracker {
     std::map<std::int64_t, Point> points;
     std::optional<std::array<double, 4>> gauge;  // prior on states.front().x until the first marginalisation
     std::optional<solver::LinearPrior<double>> prior_info;
+    // Static only (refine_static): the held pose, the window's information on it and the scale at the
+    // confirmation (blocks: static_x, scale), and the boxes seen since.
+    std::array<double, 4> static_x{};
+    std::optional<solver::LinearPrior<double>> static_prior;
+    std::vector<StaticView> static_views;
     int missed = 0;
     int static_count = 0;
     int revive_count = 0;
@@ -809,7 +836,7 @@ class ObjectTracker {
     track.yaw_aligned = true;
   }
 
-  void check_static(Track& track) {
+  void check_static(Track& track, const object::RoadSurface<double>& road) {
     std::vector<SE3d> T_NC;
     std::map<std::int64_t, object::FeatureTrack<double>> by_id;
     window_tracks(track, &T_NC, &by_id);
@@ -823,9 +850,13 @@ class ObjectTracker {
     }
     if (++track.static_count < options_.static_confirm) return;
     // Static: zero velocity, the pose held at the newest estimate, points to the map.
+    track.static_prior.reset();
+    if (options_.refine_static) track.static_prior = window_information(track, road);
     track.status = ObjectStatus::kStatic;
     track.revive_count = 0;
     const std::array<double, 4> held = track.states.back().x;
+    track.static_x = held;
+    track.static_views.clear();
     for (auto& st : track.states) st.v = {0, 0, 0, 0};
     for (auto& [id, point] : track.points) {
       const auto found = by_id.find(id);
@@ -850,10 +881,88 @@ class ObjectTracker {
     track.gauge.reset();
   }
 
+  // The window's information on a track's newest pose and its scale: its factors (as solved, body poses
+  // held) with every other state and its points marginalised; the prior's blocks are static_x and scale.
+  std::optional<solver::LinearPrior<double>> window_information(Track& track, const object::RoadSurface<double>& road) {
+    solver::Problem<double> problem;
+    add_track(problem, track, camera_baseline() < options_.min_baseline, road);
+    std::vector<double*> marginalized;
+    for (std::size_t k = 0; k < track.states.size(); ++k) {
+      State& st = track.states[k];
+      if (const int id = problem.block_id(st.body_pose); id >= 0) problem.set_constant(id);
+      if (k + 1 < track.states.size()) marginalized.push_back(st.x.data());
+      marginalized.push_back(st.v.data());
+    }
+    for (auto& [id, point] : track.points) {
+      if (problem.block_id(point.P_O.data()) >= 0) marginalized.push_back(point.P_O.data());
+    }
+    solver::LinearPrior<double> prior;
+    if (!solver::marginalize(problem, marginalized, &prior)) return std::nullopt;
+    for (double*& block : prior.blocks) {
+      if (block == track.states.back().x.data()) block = track.static_x.data();
+    }
+    return prior;
+  }
+
+  // Re-fits a static object's held pose (refine_static) to the window's information at its confirmation,
+  // the boxes since (the newest joins them when add_newest: it passed the revival gate) and the ground
+  // contact at the current road, the scale held; kept only when the solve leaves the pose finite.
+  void refine_static(Track& track, bool add_newest, const object::RoadSurface<double>& road) {
+    for (auto& view : track.static_views) {
+      if (const double* pose = body_pose_of(view.frame)) std::copy(pose, pose + 7, view.body_pose.begin());
+    }
+    const State& newest = track.states.back();
+    if (add_newest && (track.static_views.empty() || track.static_views.back().frame != newest.frame)) {
+      StaticView view;
+      view.frame = newest.frame;
+      std::copy(newest.body_pose, newest.body_pose + 7, view.body_pose.begin());
+      view.box = newest.box;
+      track.static_views.push_back(view);
+      const std::size_t limit = std::size_t(std::max(1, options_.static_max_views));
+      if (track.static_views.size() > limit) track.static_views.erase(track.static_views.begin(), track.static_views.end() - limit);
+    }
+    if (track.static_views.empty()) return;
+    const std::array<double, 4> x_before = track.static_x;
+    solver::Problem<double> problem;
+    const int x_id = problem.add_parameter_block<solver::Euclidean<4>>(track.static_x.data());
+    const int s_id = problem.add_parameter_block<solver::Euclidean<1>>(track.scale.data());
+    problem.set_constant(s_id);  // the prior conditioned on the confirmation's scale (lifecycle above)
+    solver::add_linear_prior(problem, *track.static_prior);
+    const Eigen::Vector3d size(track.prior.length, track.prior.width, track.prior.height);
+    const solver::Loss<double> huber = solver::Loss<double>::huber(options_.huber);
+    for (auto& view : track.static_views) {
+      const int pose_id = problem.add_parameter_block<solver::PoseManifold>(view.body_pose.data());
+      problem.set_constant(pose_id);
+      object::BoxFactor<double> factor(T_BC_, size, view.box.x1, view.box.y1, view.box.x2, view.box.y2, options_.box_sigma);
+      const std::array<const double*, 3> blocks{view.body_pose.data(), track.static_x.data(), track.scale.data()};
+      if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks))
+        problem.add_residual(factor, {pose_id, x_id, s_id}, huber);
+    }
+    double z_ground = 0, sigma_road = 0;
+    const std::array<double, 4>& x = track.static_x;
+    if (options_.ground_contact && road.height_at(Eigen::Vector2d(x[0], x[1]), &z_ground, &sigma_road)) {
+      const SE3d T_NC = camera_pose(track.static_views.back().body_pose.data());
+      const double range = (Eigen::Vector3d(x[0], x[1], x[2]) - T_NC.translation()).norm();
+      problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground,
+                                                               std::hypot(sigma_road, options_.ground_sigma_pitch * range)),
+                           {x_id, s_id});
+    }
+    solver::SolverOptions options;
+    options.max_iterations = 10;
+    solver::Solver<double> solver;
+    const solver::SolverSummary summary = solver.solve(problem, options);
+    if (!std::isfinite(summary.final_cost) || !Eigen::Map<const Eigen::Vector4d>(x.data()).allFinite()) {
+      track.static_x = x_before;
+      return;
+    }
+    for (auto& st : track.states) st.x = track.static_x;
+  }
+
   // A static object's newest box against the held pose: the box factor's largest residual, in sigmas.
-  void check_revival(Track& track) {
+  // True when the newest state has a box within revive_gate.
+  bool check_revival(Track& track) {
     const State& st = track.states.back();
-    if (!st.observed || !st.use_box) return;
+    if (!st.observed || !st.use_box) return false;
     object::BoxFactor<double> box(T_BC_, Eigen::Vector3d(track.prior.length, track.prior.width, track.prior.height),
                                   st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
     const double* blocks[3] = {st.body_pose, st.x.data(), track.scale.data()};
@@ -865,15 +974,18 @@ class ObjectTracker {
                              : 2 * options_.revive_gate;
     if (worst <= options_.revive_gate) {
       track.revive_count = 0;
-      return;
+      return true;
     }
-    if (++track.revive_count < options_.revive_keyframes) return;
+    if (++track.revive_count < options_.revive_keyframes) return false;
     // Moving again: the map's points of this object are revoked, the features start over.
     track.status = ObjectStatus::kMoving;
     track.static_count = 0;
     revoked_.insert(revoked_.end(), handed_[track.id].begin(), handed_[track.id].end());
     handed_.erase(track.id);
     track.gauge = track.states.front().x;
+    track.static_prior.reset();
+    track.static_views.clear();
+    return false;
   }
 
   void finish_track(const Track& track) {
