@@ -318,7 +318,8 @@ objects:
   refine_static: true
   # newest boxes of a static object kept for refine_static; >= 1
   static_max_views: 30
-  # moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)
+  # moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp), and static objects'
+  # in refine_static
   ground_contact: true
   # the camera's pitch error against the road, rad: the ground contact's deviation grows by it times the
   # range; >= 0

@@ -227,12 +227,12 @@ TEST_CASE("a parked car becomes static and its points go to the map") {
 }
 
 TEST_CASE("a car parked far ahead: its held pose refined by the boxes seen after its confirmation") {
-  // Parked 70 m ahead, 3.5 m right; the weaving ego closes to ~20 m in 8 s. Held as confirmed (refine_static
-  // off), the track keeps the depth error it had at 60-70 m, and nearer boxes then miss the held pose by more
+  // Parked 62 m ahead of the first frame's ego, 3.5 m right; the weaving ego closes to ~13 m in 7.9 s. Held as
+  // confirmed (refine_static off), the track keeps the depth error it had at ~60 m, and nearer boxes miss it by more
   // than revive_gate: the parked car is revived (falsely) and tracked as moving. Refined, the boxes seen since
   // move the pose. Over three noise seeds (measured: held 2.445 / 0.216 / 0.025 m, revived in seeds 1 and 2;
   // refined 1.505 / 0.170 / 0.290 m, revived in seed 1; seed 3's refined pose follows the boxes at its held scale,
-  // 0.8% low): the sum of the ATE over the last 3 s (the car 20-40 m away) falls, and fewer runs revive it.
+  // 0.8% low): the sum of the ATE over the last 3 s (the car 34 -> 13 m away) falls, and fewer runs revive it.
   const auto scene = lane_car_scene(70.0, sim::Profile(0.0));
   test::RunSpec spec;
   spec.frames = 80;
@@ -258,9 +258,9 @@ TEST_CASE("a car parked far ahead: its held pose refined by the boxes seen after
       ate_sum[refine] += ate[refine];
       revived[refine] += !result.revoked.empty();
     }
-    std::printf("parked car 70 m ahead, seed %u: ATE of the last 3 s %.3f m held, %.3f m refined\n", seed, ate[0], ate[1]);
+    std::printf("parked car far ahead, seed %u: ATE of the last 3 s %.3f m held, %.3f m refined\n", seed, ate[0], ate[1]);
   }
-  std::printf("parked car 70 m ahead: revived (falsely) in %d of 3 runs held, %d refined\n", revived[0], revived[1]);
+  std::printf("parked car far ahead: revived (falsely) in %d of 3 runs held, %d refined\n", revived[0], revived[1]);
   CHECK(ate_sum[1] < ate_sum[0]);
   CHECK(revived[1] < revived[0]);
 }

@@ -314,7 +314,8 @@ void visit_config(V& v, ObjectTrackerOptions& o) {
           "information then, at the confirmation's scale (false: held as confirmed)");
   v.value("static_max_views", o.static_max_views, at_least(1), "newest boxes of a static object kept for refine_static");
   v.value("ground_contact", o.ground_contact, any_value(),
-          "moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp)");
+          "moving objects' box bottoms on the road the ego has driven (object/ground_factor.hpp), and static "
+          "objects' in refine_static");
   v.value("ground_sigma_pitch", o.ground_sigma_pitch, non_negative(),
           "the camera's pitch error against the road, rad: the ground contact's deviation grows by it times the range");
   v.group("road", "the road under objects, from the ego's keyframes (object/road_surface.hpp)", [&] {

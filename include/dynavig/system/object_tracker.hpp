@@ -43,8 +43,8 @@
 //   is checked against the held pose; revive_keyframes boxes in a row off by more than revive_gate sigmas
 //   make it moving again: its features are revoked from the map and re-initialised. With refine_static,
 //   the window's information on the held pose and the scale at the confirmation (the track's factors,
-//   features and motion included, marginalised onto the newest pose and the scale, body poses held) becomes
-//   a linear prior, and after each solve the held pose is re-fitted to it, to the boxes seen since (those
+//   features and motion included, marginalised onto the newest pose and the scale, or the pose alone when
+//   the scale is held then; body poses held) becomes a linear prior, and after each solve the held pose is re-fitted to it, to the boxes seen since (those
 //   within revive_gate, the newest static_max_views, each with the body pose it was seen from) and to the
 //   ground contact, at the scale of the confirmation: a car confirmed static far away no longer keeps the
 //   depth error of its confirmation while the ego drives up to it. The scale stays held because the boxes
@@ -169,7 +169,8 @@ struct ObjectTrackerOptions {
   bool refine_static = true;
   int static_max_views = 30;
   // Ground contact (object/ground_factor.hpp): each moving object's box bottom on the road the ego has driven
-  // (object/road_surface.hpp: the keyframes' body poses, the window's and those that left it).
+  // (object/road_surface.hpp: the keyframes' body poses, the window's and those that left it), and a static
+  // object's in refine_static.
   bool ground_contact = true;
   object::RoadSurfaceOptions<double> road;
   // The camera's pitch against the road when it sees the object, rad: the estimate's attitude error, and the
@@ -250,7 +251,8 @@ class ObjectTracker {
     }
   }
 
-  // After the solve: restores non-finite objects, runs the classifier, switches models, hands off points.
+  // After the solve: restores non-finite objects, runs the classifier, switches models, hands off points,
+  // refines static objects' held poses (refine_static).
   void update() {
     const object::RoadSurface<double> road = road_now();
     for (auto& [id, track] : tracks_) {
@@ -382,8 +384,10 @@ class ObjectTracker {
     std::optional<std::array<double, 4>> gauge;  // prior on states.front().x until the first marginalisation
     std::optional<solver::LinearPrior<double>> prior_info;
     // Static only (refine_static): the held pose, the window's information on it and the scale at the
-    // confirmation (blocks: static_x, scale), and the boxes seen since.
+    // confirmation (blocks: static_x, and scale unless it was held then), the confirmation's keyframe and the
+    // boxes seen after it.
     std::array<double, 4> static_x{};
+    int static_frame = -1;
     std::optional<solver::LinearPrior<double>> static_prior;
     std::vector<StaticView> static_views;
     int missed = 0;
@@ -856,6 +860,7 @@ class ObjectTracker {
     track.revive_count = 0;
     const std::array<double, 4> held = track.states.back().x;
     track.static_x = held;
+    track.static_frame = track.states.back().frame;
     track.static_views.clear();
     for (auto& st : track.states) st.v = {0, 0, 0, 0};
     for (auto& [id, point] : track.points) {
@@ -882,7 +887,8 @@ class ObjectTracker {
   }
 
   // The window's information on a track's newest pose and its scale: its factors (as solved, body poses
-  // held) with every other state and its points marginalised; the prior's blocks are static_x and scale.
+  // held) with every other state and its points marginalised; the prior's blocks are static_x and (unless
+  // held) scale. None when the marginalisation fails or would keep any other block.
   std::optional<solver::LinearPrior<double>> window_information(Track& track, const object::RoadSurface<double>& road) {
     solver::Problem<double> problem;
     add_track(problem, track, camera_baseline() < options_.min_baseline, road);
@@ -900,19 +906,23 @@ class ObjectTracker {
     if (!solver::marginalize(problem, marginalized, &prior)) return std::nullopt;
     for (double*& block : prior.blocks) {
       if (block == track.states.back().x.data()) block = track.static_x.data();
+      if (block != track.static_x.data() && block != track.scale.data()) return std::nullopt;
     }
     return prior;
   }
 
   // Re-fits a static object's held pose (refine_static) to the window's information at its confirmation,
-  // the boxes since (the newest joins them when add_newest: it passed the revival gate) and the ground
-  // contact at the current road, the scale held; kept only when the solve leaves the pose finite.
+  // the boxes after it (the newest joins them when add_newest: it passed the revival gate; the
+  // confirmation's own is in the prior) and the ground contact at the current road, the scale held; kept
+  // only when the solve leaves the pose finite. The prior holds the window's ground contacts at the
+  // confirmation too: this one counts the road under the object again, with the road seen since.
   void refine_static(Track& track, bool add_newest, const object::RoadSurface<double>& road) {
     for (auto& view : track.static_views) {
       if (const double* pose = body_pose_of(view.frame)) std::copy(pose, pose + 7, view.body_pose.begin());
     }
     const State& newest = track.states.back();
-    if (add_newest && (track.static_views.empty() || track.static_views.back().frame != newest.frame)) {
+    if (add_newest && newest.frame > track.static_frame &&
+        (track.static_views.empty() || track.static_views.back().frame != newest.frame)) {
       StaticView view;
       view.frame = newest.frame;
       std::copy(newest.body_pose, newest.body_pose + 7, view.body_pose.begin());
