@@ -201,6 +201,8 @@ inline RunResult run_tracker(const ObjectScene& scene, const system::ObjectTrack
     const auto summary = solver.solve(problem, sopt);
     ++result.solves;
     ++result.terminations[summary.termination];
+    // As the estimator counts them: a solve that stopped neither converged nor at the iteration limit.
+    if (!summary.converged() && summary.termination != solver::Termination::kMaxIterations) ++result.failed_solves;
     tracker.update();
     if (int(poses.size()) > spec.window) {
       tracker.remove_oldest_keyframe();
