@@ -44,12 +44,12 @@
 //   make it moving again: its features are revoked from the map and re-initialised. With refine_static,
 //   the window's information on the held pose and the scale at the confirmation (the track's factors,
 //   features and motion included, marginalised onto the newest pose and the scale, or the pose alone when
-//   the scale is held then; body poses held) becomes a linear prior, and after each solve the held pose is re-fitted to it, to the boxes seen since (those
-//   within revive_gate, the newest static_max_views, each with the body pose it was seen from) and to the
-//   ground contact, at the scale of the confirmation: a car confirmed static far away no longer keeps the
-//   depth error of its confirmation while the ego drives up to it. The scale stays held because the boxes
-//   of a static object move it along the held yaw's error (docs/objects.md: a parked car of scale 0.954
-//   went 0.987 -> 1.032 with a yaw 0.3 rad off).
+//   the scale is held then; body poses held) becomes a linear prior, and after each solve the held pose
+//   is re-fitted to it, to the boxes seen since (those within revive_gate, the newest static_max_views,
+//   each with the body pose it was seen from) and to the ground contact, at the scale of the confirmation:
+//   a car confirmed static far away no longer keeps the depth error of its confirmation while the ego
+//   drives up to it. The scale stays held because the boxes of a static object move it along the held
+//   yaw's error (docs/objects.md: a parked car of scale 0.954 went 0.987 -> 1.032 with a yaw 0.3 rad off).
 // - Scale held: when the camera travels less than min_baseline over the window, depth (hence the scale)
 //   is unobservable from the features (DESIGN §4); the scale block is then constant and keeps its value
 //   (which its prior keeps near 1), instead of drifting along the gauge.
