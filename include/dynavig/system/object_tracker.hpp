@@ -603,7 +603,6 @@ class ObjectTracker {
       if (is_static) problem.set_constant(v_ids.back());
     }
     const solver::Loss<double> huber = solver::Loss<double>::huber(options_.huber);
-    const Eigen::Vector3d size(track.prior.length, track.prior.width, track.prior.height);
     const std::size_t n_obs = only_front ? 1 : n;
     for (std::size_t k = 0; k < n_obs; ++k) {
       State& st = track.states[k];
@@ -627,20 +626,8 @@ class ObjectTracker {
           problem.add_residual(factor, {pose_id, x_ids[k], s_id, p_id}, huber);
         }
       }
-      if (st.use_box) {
-        object::BoxFactor<double> factor(T_BC_, size, st.box.x1, st.box.y1, st.box.x2, st.box.y2, options_.box_sigma);
-        const std::array<const double*, 3> blocks{st.body_pose, st.x.data(), track.scale.data()};
-        if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks)) {
-          problem.add_residual(factor, {pose_id, x_ids[k], s_id});
-        }
-      }
-      double z_ground = 0, sigma_road = 0;
-      if (!is_static && options_.ground_contact && road.height_at(Eigen::Vector2d(st.x[0], st.x[1]), &z_ground, &sigma_road)) {
-        // The camera's pitch error moves the ray to the bottom by range x pitch.
-        const double range = (Eigen::Vector3d(st.x[0], st.x[1], st.x[2]) - camera_pose(st.body_pose).translation()).norm();
-        const double sigma = std::hypot(sigma_road, options_.ground_sigma_pitch * range);
-        problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground, sigma), {x_ids[k], s_id});
-      }
+      if (st.use_box) add_box(problem, track, st.box, st.body_pose, st.x.data(), {pose_id, x_ids[k], s_id});
+      if (!is_static) add_ground_contact(problem, track, st.x, camera_pose(st.body_pose).translation(), road, x_ids[k], s_id);
       if (!is_static) {
         const double dt = k + 1 < track.states.size() ? track.states[k + 1].t - track.states[k].t : 0.0;
         problem.add_residual(object::HeadingFactor<double>(options_.sigma_lateral_velocity, velocity_in_object_frame(), dt),
@@ -665,6 +652,29 @@ class ObjectTracker {
     }
     if (track.prior_info) solver::add_linear_prior(problem, *track.prior_info);
     if (track.gauge) add_gauge(problem, track, x_ids[0]);
+  }
+
+  // The box factor of `box` seen from body_pose on (body pose, x, the track's scale), its shape spread set at the
+  // current values; left out when they cannot evaluate it.
+  void add_box(solver::Problem<double>& problem, const Track& track, const object::NormalizedBox<double>& box,
+               const double* body_pose, const double* x, const std::array<int, 3>& ids,
+               const solver::Loss<double>& loss = solver::Loss<double>::trivial()) const {
+    object::BoxFactor<double> factor(T_BC_, Eigen::Vector3d(track.prior.length, track.prior.width, track.prior.height), box.x1,
+                                     box.y1, box.x2, box.y2, options_.box_sigma);
+    const std::array<const double*, 3> blocks{body_pose, x, track.scale.data()};
+    if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks))
+      problem.add_residual(factor, ids, loss);
+  }
+
+  // The ground contact of pose x (with ground_contact, where the road is known), seen from the camera centre c_N:
+  // the camera's pitch error moves the ray to the bottom by range x pitch.
+  void add_ground_contact(solver::Problem<double>& problem, const Track& track, const std::array<double, 4>& x,
+                          const Eigen::Vector3d& c_N, const object::RoadSurface<double>& road, int x_id, int s_id) const {
+    double z_ground = 0, sigma_road = 0;
+    if (!options_.ground_contact || !road.height_at(Eigen::Vector2d(x[0], x[1]), &z_ground, &sigma_road)) return;
+    const double range = (Eigen::Vector3d(x[0], x[1], x[2]) - c_N).norm();
+    const double sigma = std::hypot(sigma_road, options_.ground_sigma_pitch * range);
+    problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground, sigma), {x_id, s_id});
   }
 
   template <typename R, std::size_t K>
@@ -938,25 +948,14 @@ class ObjectTracker {
     const int s_id = problem.add_parameter_block<solver::Euclidean<1>>(track.scale.data());
     problem.set_constant(s_id);  // the prior conditioned on the confirmation's scale (lifecycle above)
     solver::add_linear_prior(problem, *track.static_prior);
-    const Eigen::Vector3d size(track.prior.length, track.prior.width, track.prior.height);
     const solver::Loss<double> huber = solver::Loss<double>::huber(options_.huber);
     for (auto& view : track.static_views) {
       const int pose_id = problem.add_parameter_block<solver::PoseManifold>(view.body_pose.data());
       problem.set_constant(pose_id);
-      object::BoxFactor<double> factor(T_BC_, size, view.box.x1, view.box.y1, view.box.x2, view.box.y2, options_.box_sigma);
-      const std::array<const double*, 3> blocks{view.body_pose.data(), track.static_x.data(), track.scale.data()};
-      if (factor.set_shape_spread(blocks.data(), track.prior.sigma_length, track.prior.sigma_width) && evaluable(factor, blocks))
-        problem.add_residual(factor, {pose_id, x_id, s_id}, huber);
+      add_box(problem, track, view.box, view.body_pose.data(), track.static_x.data(), {pose_id, x_id, s_id}, huber);
     }
-    double z_ground = 0, sigma_road = 0;
     const std::array<double, 4>& x = track.static_x;
-    if (options_.ground_contact && road.height_at(Eigen::Vector2d(x[0], x[1]), &z_ground, &sigma_road)) {
-      const SE3d T_NC = camera_pose(track.static_views.back().body_pose.data());
-      const double range = (Eigen::Vector3d(x[0], x[1], x[2]) - T_NC.translation()).norm();
-      problem.add_residual(object::GroundContactFactor<double>(track.prior.height, z_ground,
-                                                               std::hypot(sigma_road, options_.ground_sigma_pitch * range)),
-                           {x_id, s_id});
-    }
+    add_ground_contact(problem, track, x, camera_pose(track.static_views.back().body_pose.data()).translation(), road, x_id, s_id);
     solver::SolverOptions options;
     options.max_iterations = 10;
     solver::Solver<double> solver;
