@@ -57,8 +57,13 @@ estimator:
   num_threads: 1
   # GNSS fixes the initial heading is fitted to; >= 3
   init_fixes: 4
-  # distance between the first and last initialisation fix, m (a standing start waits for it); > 0
+  # distance between the first and last initialisation fix, m (a standing start's heading waits for it); > 0
   init_min_displacement: 10.0
+  # start a vehicle found standing at once, heading assumed until it drives off (needs IMU and GNSS)
+  init_standing: true
+  # the heading assumed at a standing start, rad from east to the body's forward axis; in [-3.141592653589793,
+  # 3.141592653589793]
+  init_standing_heading: 0.0
   # minimum prior standard deviation of the first state's roll and pitch, rad; > 0
   init_sigma_roll_pitch: 0.005
   # minimum prior standard deviation of the first yaw, rad; > 0

@@ -47,6 +47,17 @@ def camera_metrics(m):
     return [metric(c.get(k)) for k in ("ate_rmse_m", "rpe_t_m_per_frame", "rpe_r_deg_per_frame")]
 
 
+def heading_assumed(m):
+    """Did the ego never drive off (a standing start: every estimated frame with the heading assumed)?"""
+    return bool(m) and m.get("estimated_frames", 0) > 0 and m.get("heading_assumed_frames", 0) == m["estimated_frames"]
+
+
+ASSUMED_NOTE = ("†: the ego never drove off, so its heading was never observed: the estimator started standing with "
+                "the heading assumed (docs/replay.md, section \"Standing start\"). The camera's SE(3)-aligned figures do "
+                "not see the heading, the objects' ATE in N does (metres at their ranges); such sequences are left out "
+                "of the means.\n")
+
+
 def tracked_object(m, track):
     """A replay's metrics of the object matched to label track `track`, None if not tracked (or no replay)."""
     return next((x for x in m["objects"].values() if x.get("label_track") == track), None) if m else None
@@ -129,7 +140,7 @@ def main():
     cols = {k: [] for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")}
     for s in seqs:
         lab, rrc, p = runs["labels"][s], runs["rrc"][s], peer[s]
-        row = [s, str(lab["frames"])]
+        row = [s + (" †" if heading_assumed(lab) else ""), str(lab["frames"])]
         for key, m in (("l", lab), ("r", rrc)):
             vals = camera_metrics(m)
             for suffix, v in zip("atr", vals):
@@ -141,10 +152,12 @@ def main():
         row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
         L.append("| " + " | ".join(row) + " |")
     # Means over the sequences DynaVIG estimated, so that every column averages the same sequences.
-    both = [i for i, v in enumerate(cols["la"]) if v is not None]
+    both = [i for i, v in enumerate(cols["la"]) if v is not None and not heading_assumed(runs["labels"][seqs[i]])]
     L.append(f"| **mean** ({len(both)} sequences) | | " + " | ".join(
         fmt(mean([cols[k][i] for i in both]), 3 if k[1] == "a" else 4) for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")) + " |")
     L.append(f"| paper (DynaVIG, real images) | | {PAPER_CAMERA['ate']:.3f} | {PAPER_CAMERA['rpe_t']:.4f} | {PAPER_CAMERA['rpe_r']:.4f} | | | | | | |\n")
+    if any(heading_assumed(runs["labels"][s]) for s in seqs):
+        L.append(ASSUMED_NOTE)
 
     L.append("## The paper's objects\n")
     L.append("| object | labels ATE (m) | RPE_t (m/m) | RPE_R (deg/m) | scale error (%) | rrc ATE (m) | RPE_t (m/m) | RPE_R (deg/m) | scale error (%) |")
@@ -180,7 +193,7 @@ def main():
         def med(key, factor=1.0):
             v = [o[key] * factor for o in obs if o.get(key) is not None]
             return statistics.median(v) if v else None
-        L.append(f"| {s} | {len(obs)} | {fmt(med('ate_rmse_m'))} | {fmt(med('rpe_t_m_per_m'))} | {fmt(med('rpe_r_deg_per_m'))} | {fmt(med('scale_error', 100), 2)} |")
+        L.append(f"| {s}{' †' if heading_assumed(runs['labels'][s]) else ''} | {len(obs)} | {fmt(med('ate_rmse_m'))} | {fmt(med('rpe_t_m_per_m'))} | {fmt(med('rpe_r_deg_per_m'))} | {fmt(med('scale_error', 100), 2)} |")
     L.append("")
 
     L.append("## Speed and health (labels detections)\n")
@@ -208,7 +221,7 @@ def gnss_sweep_table(out, seqs, sigma, main_runs, sweep):
     for g in sweep:
         by_sigma[float(g)] = {s: load(os.path.join(out, "gnss", g, s, "metrics.json")) for s in seqs}
     # Means over the sequences estimated at every sigma, so that the rows average the same sequences.
-    common = [s for s in seqs if all(camera_metrics(r.get(s))[0] is not None for r in by_sigma.values())]
+    common = [s for s in seqs if all(camera_metrics(r.get(s))[0] is not None and not heading_assumed(r.get(s)) for r in by_sigma.values())]
     L = ["## Against the GNSS noise (labels detections)\n",
          "The same replicas replayed with the label boxes at other GNSS sigmas (horizontal; vertical twice that), "
          "GNSS seed 1. DESIGN.md records the paper's GNSS as simulated from the ground truth with Gaussian noise at "

@@ -174,31 +174,112 @@ TEST_CASE("estimator: stop-and-go runs through the standstill") {
   CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
 }
 
-TEST_CASE("estimator: a standing start waits for motion, then initialises") {
-  // stop-and-go stands from 8 s to 16 s and reaches 6 m/s at 21 s: starting at 10 s, the heading is
-  // unobservable until the vehicle moves; the frames before the first usable fix are reported skipped.
+// The heading psi a standing start fits when the vehicle drives off (estimator.hpp): its sigma if the window's
+// positions were exact, sigma_h / sqrt(sum_i |b_i|^2) over the fixes' true offsets b_i from the standing point, from
+// the first fix that moves off to the first at least `reach` metres away.
+double standing_heading_sigma_deg(const test::Scene& scene, double sigma_h, double t_off, double reach) {
+  const Eigen::Vector2d pivot = scene.truth.front().translation().head<2>();
+  double spread = 0;
+  for (const auto& f : scene.frames) {
+    if (!f.gnss || f.t < t_off) continue;
+    const double b = (scene.truth[std::size_t(f.frame)].translation().head<2>() - pivot).norm();
+    spread += b * b;
+    if (b >= reach) break;
+  }
+  return sigma_h / std::sqrt(spread) * 180.0 / M_PI;
+}
+
+TEST_CASE("estimator: a standing start initialises at once and finds its heading when the vehicle drives off") {
+  // stop-and-go stands from 8 s to 16 s and reaches 6 m/s at 21 s: starting at 10 s, four fixes at 1 Hz show the
+  // vehicle standing (t = 13 s) and the window starts at the first frame with the heading assumed. Assumed right
+  // and half a turn off: psi is fitted to the fixes after 16 s, whatever its size.
   test::SceneSpec spec;
   spec.scenario = "stop-and-go";
   spec.t0 = 10.0;
   spec.frames = 250;
   const test::Scene scene = test::make_scene(spec);
-  const auto est = test::run(scene, test::options_for(scene, spec));
-  check_outputs(scene, est);
-  const Errors e = errors(scene, est);
-  int first_estimated = -1;
-  for (const auto& f : est) {
-    if (f.estimated) {
-      first_estimated = f.frame;
-      break;
+  const double truth_heading = scene.truth.front().so3().log().z();
+  auto o = test::options_for(scene, spec);
+  // The window's positions at the fixes carry the VIO's drift over the 5 s off (cm): 0.5 deg on the 14 m reached.
+  const double bound_deg = 4 * standing_heading_sigma_deg(scene, spec.gnss_sigma.x(), 16.0, o.init_min_displacement) + 0.5;
+  std::vector<std::vector<system::FrameEstimate>> runs;
+  for (const double assumed : {0.0, SO3d::exp(Eigen::Vector3d(0, 0, truth_heading + M_PI)).log().z()}) {
+    CAPTURE(assumed);
+    o.init_standing_heading = assumed;
+    runs.push_back(test::run(scene, o));
+    const auto& est = runs.back();
+    check_outputs(scene, est);
+    const Errors e = errors(scene, est);
+    double standing_yaw = 0;  // deg, the largest error while standing (t < 16 s)
+    double sq_standing = 0, sq_moving = 0;
+    int n_standing = 0, n_moving = 0;
+    for (const auto& f : est) {
+      CHECK(f.estimated);
+      CHECK(!f.heading_assumed);
+      const double sq = (f.T_NB.translation() - scene.truth[std::size_t(f.frame)].translation()).squaredNorm();
+      if (f.t >= 18.0) sq_moving += sq, ++n_moving;
+      if (f.t < 16.0) sq_standing += sq, ++n_standing;
+      if (f.t >= 16.0) continue;
+      const SE3d& T = scene.truth[std::size_t(f.frame)];
+      standing_yaw = std::max(standing_yaw, std::abs((T.so3().inverse() * f.T_NB.so3()).log().z()) * 180.0 / M_PI);
     }
-    CHECK(!f.reason.empty());
+    MESSAGE("standing start, heading assumed ", assumed, " rad (truth ", truth_heading, "): ", e.estimated, " of ", est.size(),
+            " estimated, yaw error while standing ", standing_yaw, " deg (bound ", bound_deg, "), ATE ", e.ate, " m (standing ", std::sqrt(sq_standing / n_standing), ", from 18 s ", std::sqrt(sq_moving / n_moving), ")");
+    CHECK(e.estimated == int(est.size()));
+    CHECK(standing_yaw < bound_deg);
+    CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
   }
-  MESSAGE("standing start: first estimated frame ", first_estimated, " (t = ", scene.frames[std::max(0, first_estimated)].t,
-          " s), ATE ", e.ate, " m over ", e.estimated, " frames");
-  REQUIRE(first_estimated > 0);
-  CHECK(scene.frames[first_estimated].t >= 16.0);
-  CHECK(e.estimated > 100);
-  CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
+  // Nothing in the window depends on the assumed heading (L is turned by it, the fixes with it): the outputs agree
+  // up to the solver's round-off.
+  double apart = 0;
+  for (std::size_t k = 0; k < runs[0].size() && k < runs[1].size(); ++k) {
+    apart = std::max(apart, (runs[0][k].T_NB.translation() - runs[1][k].T_NB.translation()).norm());
+  }
+  MESSAGE("the two assumed headings' outputs differ by ", apart, " m at most");
+  CHECK(apart < 0.01);
+}
+
+TEST_CASE("estimator: a vehicle that never drives off: every frame estimated, its heading assumed") {
+  // Standing, the position is the fixes' mean, roll and pitch are gravity's direction with the accelerometer bias
+  // inseparable from a tilt (at most |b_a,horizontal| / g, plus the mean specific force's noise over the first 3 s),
+  // and the heading keeps the assumed value up to the drift the window leaves: the gyro's noise and its bias' error
+  // (the mean rate over the first 3 s, sigma gyro_noise / sqrt(3 s)) integrated over the run; the standstill's
+  // frames all take its newest pose, so none is left. Fused and IMU + GNSS alike (the zero-velocity factor while
+  // standing needs no vision; with 0.5 px of pixel noise vision's own ZUPT test never passes here).
+  test::SceneSpec spec;
+  spec.scenario = "stationary";
+  spec.frames = 150;
+  const test::Scene scene = test::make_scene(spec);
+  const double T = spec.frame_dt * spec.frames;
+  const double drift_deg = 3 * (spec.gyro_noise * std::sqrt(T) + spec.gyro_noise / std::sqrt(3.0) * T) * 180.0 / M_PI;
+  const double tilt_deg = (spec.accel_bias.head<2>().norm() + 3 * spec.accel_noise / std::sqrt(3.0)) / 9.81 * 180.0 / M_PI;
+  for (const bool vision : {true, false}) {
+    CAPTURE(vision);
+    auto o = test::options_for(scene, spec);
+    o.use_vision = vision;
+    o.init_standing_heading = 1.0;
+    const auto est = test::run(scene, o);
+    check_outputs(scene, est);
+    const Errors e = errors(scene, est);
+    double yaw_drift = 0, tilt = 0;
+    auto heading = [](const SO3d& R) { return std::atan2(R.matrix()(1, 0), R.matrix()(0, 0)); };
+    const double yaw0 = heading(est.front().T_NB.so3());
+    for (const auto& f : est) {
+      CHECK(f.estimated);
+      CHECK(f.heading_assumed);
+      const SO3d R_true = scene.truth[std::size_t(f.frame)].so3();
+      yaw_drift = std::max(yaw_drift, std::abs(SO3d::exp(Eigen::Vector3d(0, 0, heading(f.T_NB.so3()) - yaw0)).log().z()) * 180.0 / M_PI);
+      // Tilt: the angle between the estimated and the true up axis in B.
+      const Eigen::Vector3d up_true = R_true.inverse() * Eigen::Vector3d::UnitZ(), up_est = f.T_NB.so3().inverse() * Eigen::Vector3d::UnitZ();
+      tilt = std::max(tilt, std::acos(std::min(1.0, up_true.dot(up_est))) * 180.0 / M_PI);
+    }
+    MESSAGE("never drives off (vision ", vision, "): ", e.estimated, " of ", est.size(), " estimated, ATE ", e.ate, " m, yaw drift ",
+            yaw_drift, " deg (bound ", drift_deg, "), tilt ", tilt, " deg (bound ", tilt_deg, "), first yaw ", yaw0);
+    CHECK(std::abs(yaw0 - 1.0) < 0.01);
+    CHECK(yaw_drift < drift_deg);
+    CHECK(tilt < tilt_deg);
+    CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
+  }
 }
 
 // The replay hands the front-end each frame's newest camera pose (replay.hpp): none before initialisation, then the

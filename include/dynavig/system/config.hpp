@@ -148,7 +148,11 @@ void visit_config(V& v, EstimatorOptions& o) {
   v.value("num_threads", o.num_threads, closed(1, 256), "solver threads");
   v.value("init_fixes", o.init_fixes, at_least(3), "GNSS fixes the initial heading is fitted to");
   v.value("init_min_displacement", o.init_min_displacement, positive(),
-          "distance between the first and last initialisation fix, m (a standing start waits for it)");
+          "distance between the first and last initialisation fix, m (a standing start's heading waits for it)");
+  v.value("init_standing", o.init_standing, any_value(),
+          "start a vehicle found standing at once, heading assumed until it drives off (needs IMU and GNSS)");
+  v.value("init_standing_heading", o.init_standing_heading, closed(-M_PI, M_PI),
+          "the heading assumed at a standing start, rad from east to the body's forward axis");
   v.value("init_sigma_roll_pitch", o.init_sigma_roll_pitch, positive(),
           "minimum prior standard deviation of the first state's roll and pitch, rad");
   v.value("init_sigma_yaw", o.init_sigma_yaw, positive(), "minimum prior standard deviation of the first yaw, rad");

@@ -13,10 +13,27 @@
 // Initialisation (GNSS + IMU): frames are buffered until `init_fixes` GNSS fixes span at least
 // `init_min_displacement` metres; position, attitude and speed at the first of them come from fitting the
 // IMU's dead-reckoned track (velocity along the body x axis, so yaw = atan2(v_n, v_e) as DESIGN §3 has it)
-// to the fixes, started from the accelerometer's gravity direction and the first fixes' heading. A vehicle standing at the start
-// waits (its frames stay buffered, the oldest beyond `max_buffered_frames` are reported as skipped):
-// heading is unobservable until it moves. Without GNSS in the window (VIO mode) the fixes serve only this
-// initialisation, so both modes start alike.
+// to the fixes, started from the accelerometer's gravity direction and the first fixes' heading. Without GNSS in
+// the window (VIO mode) the fixes serve only this initialisation, so both modes start alike.
+//
+// Standing start (`init_standing`, with IMU and GNSS in the window): when no fixes span the displacement but the
+// latest `init_fixes` are one point (each within gnss_gate_chi2 of their mean) and the IMU is still over them
+// (SHOE statistic <= zupt_imu_threshold), the window starts there: position the fixes' mean, zero velocity, roll
+// and pitch from the mean specific force, the gyro bias from the mean rate, and the heading, unobservable standing,
+// assumed (`init_standing_heading`). The estimator then works in a frame L that is N turned about the vertical
+// through the standing point by the unknown heading error psi. Until the first keyframe interval the IMU does not
+// find still, or the first fix off the pivot (beyond the gate), the vehicle is standing: its keyframes get the
+// zero-velocity factor (from a standstill the IMU alone tells: no motion starts without an acceleration) and its
+// fixes are used as they are (L and N agree at the pivot). Later fixes wait.
+// Once the waiting fixes reach `init_min_displacement` from the standing point, psi is fitted in closed form to
+// them and the window's positions at their frames (a rotation about the pivot, weighted by the fixes' horizontal
+// sigma, refitted once without the fixes beyond the gate); the fixes in the window, and every later one, then
+// enter the window turned into L, and the outputs (frames and objects) are turned into N by T_NL. Nothing inside
+// the window is rotated: L stays the working frame, so a psi of any size costs no re-linearisation. Outputs wait
+// until psi is known; a vehicle that never drives off has its outputs released with the heading assumed
+// (FrameEstimate::heading_assumed) at finish() or beyond max_buffered_frames. Otherwise, a vehicle standing at
+// the start waits for motion (its frames stay buffered, the oldest beyond `max_buffered_frames` are reported as
+// skipped).
 //
 // Marginalisation: the oldest keyframe's states go into the prior with the factors on them (IMU, GNSS, the
 // previous prior) and, once the heading is known (EstimatorOptions::marginalize_points_yaw_sigma), with the map
@@ -127,6 +144,10 @@ struct EstimatorOptions {
   double init_sigma_roll_pitch = 0.005, init_sigma_yaw = 0.005, init_sigma_velocity = 0.05;  // minima
   double init_sigma_gyro_bias = 0.005, init_sigma_accel_bias = 0.1;
   int max_buffered_frames = 600;
+  // Standing start (see the top of this file): on with IMU and GNSS in the window; the heading assumed standing,
+  // rad from N's x axis (east) to the body's x axis (forward): an AGV's parked heading if known, else any value.
+  bool init_standing = true;
+  double init_standing_heading = 0.0;
   // The map points go into the marginalisation prior (see "Marginalisation" above) from the first marginalisation
   // at which the newest keyframe's yaw sigma in the window is below this, rad (1 deg; at 0.5 deg test_estimator's
   // scene did worse). 0: never (the oldest keyframe's views are always dropped).
@@ -208,6 +229,8 @@ struct FrameEstimate {
   Eigen::Vector3d v_N = Eigen::Vector3d::Zero();
   bool estimated = false;  // false: skipped, T_NB repeats the last prediction (or identity before any)
   std::string reason;      // why it was skipped
+  // A standing start that never drove off: the yaw is EstimatorOptions::init_standing_heading's, not observed.
+  bool heading_assumed = false;
 };
 
 struct EstimatorStats {
@@ -258,10 +281,28 @@ class Estimator {
     process(frame);
   }
 
-  // Estimates whose keyframe left the window since the last call, in frame order.
+  // Estimates whose keyframe left the window since the last call, in frame order, in N. After a standing start
+  // they wait until the heading is found (at most max_buffered_frames of them; see the top of this file).
   std::vector<FrameEstimate> take_finished() {
     std::vector<FrameEstimate> out;
-    out.swap(finished_);
+    if (heading_known_ || input_finished_) {
+      out.swap(finished_);
+    } else if (int(finished_.size()) > options_.max_buffered_frames) {
+      const auto end = finished_.end() - options_.max_buffered_frames;
+      out.assign(finished_.begin(), end);
+      finished_.erase(finished_.begin(), end);
+      released_assumed_through_ = out.back().frame;
+    }
+    for (FrameEstimate& e : out) {
+      // A frame of the standing start's standstill: the standstill's newest pose (all its fixes), not its own.
+      if (e.estimated && standing_state_ && e.frame <= standing_through_frame_) {
+        e.T_NB = SE3d(standing_state_->R, standing_state_->p);
+        e.v_N.setZero();
+      }
+      e.T_NB = T_NL_ * e.T_NB;
+      e.v_N = T_NL_.so3() * e.v_N;
+      e.heading_assumed = e.estimated && !heading_known_;
+    }
     return out;
   }
 
@@ -272,14 +313,41 @@ class Estimator {
       buffer_.pop_front();
     }
     while (!window_.empty()) release_oldest();
+    input_finished_ = true;
   }
 
-  // Object states that left the window (empty without object tracking), in order of leaving.
-  std::vector<ObjectEstimate> take_object_estimates() { return tracker_ ? tracker_->take_finished() : std::vector<ObjectEstimate>(); }
+  // Object states that left the window (empty without object tracking), in order of leaving, in N; held like
+  // take_finished's frames.
+  std::vector<ObjectEstimate> take_object_estimates() {
+    if (!tracker_) return {};
+    for (ObjectEstimate& e : tracker_->take_finished()) held_objects_.push_back(std::move(e));
+    std::vector<ObjectEstimate> out;
+    if (heading_known_ || input_finished_) {
+      out.swap(held_objects_);
+    } else {
+      // Those of the frames take_finished released with the heading assumed go with them.
+      const auto end = std::stable_partition(held_objects_.begin(), held_objects_.end(),
+                                             [&](const ObjectEstimate& e) { return e.frame <= released_assumed_through_; });
+      out.assign(held_objects_.begin(), end);
+      held_objects_.erase(held_objects_.begin(), end);
+    }
+    const double psi = T_NL_.so3().log().z();
+    const bool velocity_in_N = tracker_->options().model != ObjectMotionModel::kCtrv;
+    for (ObjectEstimate& e : out) {
+      e.T_NO = Pose4d(T_NL_.translation(), psi) * e.T_NO;
+      if (velocity_in_N) e.velocity.tail<3>() = T_NL_.so3() * Eigen::Vector3d(e.velocity.tail<3>());
+    }
+    return out;
+  }
   // The tracker, when objects are tracked (for the current estimates and motion states).
   const ObjectTracker* objects() const { return tracker_ ? &*tracker_ : nullptr; }
 
   bool initialized() const { return initialized_; }
+  // False from a standing start until the vehicle has driven off far enough for its heading.
+  bool heading_known() const { return heading_known_; }
+  // The working frame L in N (identity unless a standing start found its heading; see the top of this file). The
+  // accessors below are in L: latest(), keyframe_camera_poses(), latest_camera_pose() and objects().
+  const SE3d& T_NL() const { return T_NL_; }
   // The newest state (keyframe or propagated frame); identity before initialisation.
   const NavState<double>& latest() const { return latest_; }
   const EstimatorStats& stats() const { return stats_; }
@@ -323,6 +391,7 @@ class Estimator {
     std::array<double, 9> speed_bias{};
     std::optional<imu::Preintegration<double>> from_previous;  // previous keyframe -> this one
     std::optional<GnssMeasurement> gnss;
+    std::optional<GnssMeasurement> waiting_fix;  // standing start: a fix (in N) that waits for the heading
     bool standstill = false;  // zero-velocity factor (EstimatorOptions::zupt_*)
     std::vector<FeatureMeasurement> features;
     std::vector<Follower> followers;
@@ -377,19 +446,22 @@ class Estimator {
     return e;
   }
 
-  // Mean accelerometer sample over [t0, t1] (the first sample at or after t0 if none inside).
-  std::optional<Eigen::Vector3d> mean_specific_force(double t0, double t1) const {
+  // Mean IMU sample (acc or gyro) over [t0, t1] (the first sample at or after t0 if none inside).
+  std::optional<Eigen::Vector3d> mean_imu(double t0, double t1, Eigen::Vector3d imu::ImuSample<double>::*field) const {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     int n = 0;
     for (const auto& s : imu_) {
-      if (s.t >= t0 && s.t <= t1) sum += s.acc, ++n;
+      if (s.t >= t0 && s.t <= t1) sum += s.*field, ++n;
       if (s.t > t1) {
-        if (n == 0) return s.acc;
+        if (n == 0) return s.*field;
         break;
       }
     }
     if (n == 0) return std::nullopt;
     return Eigen::Vector3d(sum / n);
+  }
+  std::optional<Eigen::Vector3d> mean_specific_force(double t0, double t1) const {
+    return mean_imu(t0, t1, &imu::ImuSample<double>::acc);
   }
 
   bool try_initialize() {
@@ -404,6 +476,7 @@ class Estimator {
       }
     }
     if (first == fixes_.size()) {
+      if (standing_at(fixes_.size() - n)) return initialize_standing(fixes_.size() - n);
       // Keep only the fixes that can still start a window.
       if (int(fixes_.size()) > n) fixes_.erase(fixes_.begin(), fixes_.end() - (n - 1));
       return false;
@@ -532,6 +605,145 @@ class Estimator {
     return start_from(fa.frame, x0, sigma);
   }
 
+  // Chi-square bound (3 degrees of freedom, p = 0.001) of the standing start's tests: a fix "at" a point.
+  static constexpr double kStandingChi2 = 16.27;
+
+  static double whitened_sq(const Eigen::Vector3d& nu, const Eigen::Vector3d& sigma) {
+    return nu.cwiseAbs2().cwiseQuotient(sigma.cwiseAbs2()).sum();
+  }
+
+  // Is the IMU still over (t0, t1] (the SHOE statistic of the ZUPT; a keyframe interval at 10 Hz holds ~10 samples)?
+  bool imu_still(double t0, double t1) const {
+    const auto T = imu::standstill_statistic(imu_, t0, t1, options_.imu_noise, options_.gravity.norm(), 5);
+    return T && *T <= options_.zupt_imu_threshold;
+  }
+
+  // Standing start (see the top of this file): are the fixes [first, first + init_fixes) one point and the IMU
+  // still over their span?
+  bool standing_at(std::size_t first) const {
+    if (!options_.init_standing || !options_.use_imu || !options_.use_gnss) return false;
+    const std::size_t end = first + std::size_t(options_.init_fixes);
+    const Eigen::Vector3d mean = mean_position(first, end);
+    for (std::size_t i = first; i < end; ++i) {
+      if (!(whitened_sq(fixes_[i].m.p_N - mean, fixes_[i].m.sigma) <= kStandingChi2)) return false;
+    }
+    const double t0 = fixes_[first].m.t, t1 = fixes_[end - 1].m.t;
+    return t1 > t0 && !imu_.empty() && imu_.back().t >= t1 && imu_still(t0, t1);
+  }
+
+  // Inverse-variance weighted mean of fixes [first, end), per axis.
+  Eigen::Vector3d mean_position(std::size_t first, std::size_t end) const {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero(), weight = Eigen::Vector3d::Zero();
+    for (std::size_t i = first; i < end; ++i) {
+      const Eigen::Vector3d w = fixes_[i].m.sigma.cwiseAbs2().cwiseInverse();
+      sum += w.cwiseProduct(fixes_[i].m.p_N);
+      weight += w;
+    }
+    return sum.cwiseQuotient(weight);
+  }
+
+  // The standing start's first state, at the first of the standing fixes: their mean (sigma: the first fix's, as a
+  // moving start has it), zero velocity, roll and pitch from the mean specific force (sigma: the accelerometer bias
+  // prior over g, the tilt a bias fakes), the gyro bias from the mean rate, the assumed heading. Its sigma: what the
+  // heading will be known to after psi's fit, at most the first fix's horizontal sigma over init_min_displacement
+  // (one fix that far; more only narrow it). The window's yaw in L must then follow the fixes turned into L by the
+  // fitted psi, off by the fit's error: with init_sigma_yaw (0.3 deg) instead, a fit 2 deg off held the window
+  // against its fixes (test_estimator's standing start: ATE from 18 s 0.87 m).
+  bool initialize_standing(std::size_t first) {
+    const Fix& fa = fixes_[first];
+    const double t1 = fixes_[first + std::size_t(options_.init_fixes) - 1].m.t;
+    const auto f_B = mean_specific_force(fa.m.t, t1);
+    const auto w_B = mean_imu(fa.m.t, t1, &imu::ImuSample<double>::gyro);
+    if (!f_B || !w_B || !(f_B->norm() > 0)) return false;
+    const Eigen::Matrix3d R_rp =
+        Eigen::Quaterniond::FromTwoVectors(f_B->normalized(), -options_.gravity.normalized()).toRotationMatrix();
+    const double yaw_rp = std::atan2(R_rp(1, 0), R_rp(0, 0));
+    NavState<double> x0;
+    x0.p = mean_position(first, first + std::size_t(options_.init_fixes));
+    x0.R = SO3d(Eigen::Quaterniond(Eigen::AngleAxisd(options_.init_standing_heading - yaw_rp, Eigen::Vector3d::UnitZ()) * R_rp));
+    x0.v.setZero();
+    x0.bg = *w_B;
+    x0.ba.setZero();
+    const double sigma_rp = std::max(options_.init_sigma_roll_pitch, options_.init_sigma_accel_bias / options_.gravity.norm());
+    Eigen::Matrix<double, 15, 1> sigma;
+    const double sigma_yaw = std::max(options_.init_sigma_yaw, fa.m.sigma.head<2>().maxCoeff() / options_.init_min_displacement);
+    sigma << fa.m.sigma, sigma_rp, sigma_rp, sigma_yaw, Eigen::Vector3d::Constant(options_.init_sigma_velocity),
+        Eigen::Vector3d::Constant(options_.init_sigma_gyro_bias), Eigen::Vector3d::Constant(options_.init_sigma_accel_bias);
+    heading_known_ = false;
+    standing_ = true;
+    standing_through_frame_ = fa.frame;
+    standing_p_ = x0.p;
+    return start_from(fa.frame, x0, sigma);
+  }
+
+  // Standing start: is fix g (in N) at the pivot (within the gate, the pivot's own sigma added)?
+  bool at_pivot(const GnssMeasurement& g) const {
+    const double n = options_.init_fixes;
+    return whitened_sq(g.p_N - standing_p_, g.sigma * std::sqrt(1 + 1 / n)) <= kStandingChi2;
+  }
+
+  // Standing start: fits psi once the waiting fixes reach init_min_displacement from the pivot (see the top of this
+  // file): min sum_i w_i |b_i - Rz(psi) a_i|^2 over the horizontal offsets from the pivot of the window's position
+  // a_i (in L) and the fix b_i (in N), w_i = 2 / (sigma_e^2 + sigma_n^2), so psi = atan2(sum w a x b, sum w a . b);
+  // refitted once without the fixes whose residual is beyond the gate. Then the waiting fixes of the window enter it
+  // turned into L. True when psi was found.
+  bool find_heading() {
+    std::vector<std::pair<Eigen::Vector3d, GnssMeasurement>> pairs = departed_fixes_;
+    for (const auto& kf : window_) {
+      if (kf->waiting_fix) pairs.emplace_back(pose_of(*kf).translation(), *kf->waiting_fix);
+    }
+    double reach = 0;
+    for (const auto& [a, g] : pairs) reach = std::max(reach, (g.p_N - standing_p_).head<2>().norm());
+    if (!(reach >= options_.init_min_displacement)) return false;
+    // The pivot: the standstill's estimate (the mean of all its fixes), which its fixes, used as they are, put at
+    // the same coordinates in L and N; the first fixes' mean, turned by psi, would be off by their noise.
+    standing_p_ = standing_state_ ? standing_state_->p : standing_p_;
+    for (const auto& kf : window_) {
+      if (kf->frame == standing_through_frame_) standing_p_ = pose_of(*kf).translation();
+    }
+    auto fit = [&](const std::vector<bool>& use) {
+      double c = 0, d = 0;
+      for (std::size_t i = 0; i < pairs.size(); ++i) {
+        if (!use[i]) continue;
+        const Eigen::Vector2d a = (pairs[i].first - standing_p_).head<2>(), b = (pairs[i].second.p_N - standing_p_).head<2>();
+        const double w = 2.0 / pairs[i].second.sigma.head<2>().squaredNorm();
+        c += w * (a.x() * b.y() - a.y() * b.x());
+        d += w * a.dot(b);
+      }
+      return std::atan2(c, d);
+    };
+    std::vector<bool> use(pairs.size(), true);
+    double psi = fit(use);
+    int kept = 0;
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      const Eigen::Vector2d a = (pairs[i].first - standing_p_).head<2>(), b = (pairs[i].second.p_N - standing_p_).head<2>();
+      const Eigen::Vector2d r = b - Eigen::Rotation2Dd(psi) * a;
+      use[i] = r.cwiseAbs2().cwiseQuotient(pairs[i].second.sigma.head<2>().cwiseAbs2()).sum() <= kStandingChi2;
+      kept += use[i];
+    }
+    if (kept >= 3) psi = fit(use);
+    if (!std::isfinite(psi)) return false;
+    const SO3d Rz(Eigen::Quaterniond(Eigen::AngleAxisd(psi, Eigen::Vector3d::UnitZ())));
+    T_NL_ = SE3d(Rz, standing_p_ - Rz * standing_p_);
+    heading_known_ = true;
+    departed_fixes_.clear();
+    for (auto& kf : window_) {
+      if (!kf->waiting_fix) continue;
+      kf->gnss = to_working(*kf->waiting_fix, state_of(*kf).v, kf->t);
+      kf->waiting_fix.reset();
+    }
+    return true;
+  }
+
+  // Fix g (in N) in the working frame L, moved to time t along velocity v (in L; zero when the fix is at t).
+  GnssMeasurement to_working(GnssMeasurement g, const Eigen::Vector3d& v, double t) const {
+    g.p_N = T_NL_.inverse() * g.p_N + v * (t - g.t);
+    // sigma is per axis in N; turned, the horizontal axes mix: both take the larger (exact when they are equal).
+    const double h = std::max(g.sigma.x(), g.sigma.y());
+    if (T_NL_.so3().log().z() != 0) g.sigma.head<2>().setConstant(h);
+    return g;
+  }
+
   // Starts the window at the frame of the first fix used, with state x0 and its prior sigmas; the buffered
   // frames before it are skipped, the later ones processed.
   bool start_from(int first_frame, const NavState<double>& x0, const Eigen::Matrix<double, 15, 1>& sigma) {
@@ -568,6 +780,7 @@ class Estimator {
     kf->frame = f.frame;
     kf->t = f.t;
     set_state(*kf, x0);
+    // A standing start's first fix is one of the standing fixes: at the pivot, so in L as well.
     kf->gnss = options_.use_gnss ? f.gnss : std::nullopt;
     if (options_.use_vision) kf->features = f.features;
     window_.push_back(std::move(kf));
@@ -613,9 +826,13 @@ class Estimator {
     kf->t = f.t;
     set_state(*kf, predicted);
     kf->from_previous = std::move(pim);
-    if (options_.use_gnss && f.gnss) {
-      GnssMeasurement g = *f.gnss;
-      g.p_N += predicted.v * (f.t - g.t);  // to the frame time (zero when the fix is at the frame)
+    // From a standing start the IMU alone tells standing (no motion starts without an acceleration), until the
+    // first interval it does not, or the first fix off the pivot.
+    standing_ = standing_ && imu_still(last.t, f.t) && (!f.gnss || at_pivot(*f.gnss));
+    if (options_.use_gnss && f.gnss && !heading_known_ && !standing_) {
+      kf->waiting_fix = *f.gnss;
+    } else if (options_.use_gnss && f.gnss) {
+      const GnssMeasurement g = to_working(*f.gnss, predicted.v, f.t);
       if (gate_passes(g, predicted.p, f.t) ||
           fits_predicted_covariance(g, predicted.p, kf->from_previous ? &*kf->from_previous : nullptr, f.t - last.t)) {
         kf->gnss = g;
@@ -628,7 +845,8 @@ class Estimator {
         if (feature.pixel.allFinite()) kf->features.push_back(feature);
       }
     }
-    kf->standstill = standing_since(last, *kf);
+    kf->standstill = (standing_ && options_.zupt_sigma_velocity > 0) || standing_since(last, *kf);
+    if (standing_) standing_through_frame_ = f.frame;
     stats_.zupt_keyframes += kf->standstill;
     window_.push_back(std::move(kf));
     ++stats_.keyframes;
@@ -641,6 +859,7 @@ class Estimator {
     // correct it (seed 2 of test_estimator's scene with a keyframe every 0.5 s diverged to RMS 28 m so).
     remove_outliers(int(window_.size()) - 1, std::numeric_limits<double>::infinity());
     optimize();
+    if (window_.back()->waiting_fix && find_heading()) optimize();
     if (window_.back()->gnss) took_fix(*window_.back());
     if (int(window_.size()) > options_.window_size) marginalize_oldest();
   }
@@ -1068,6 +1287,12 @@ class Estimator {
     const NavState<double> x = state_of(kf);
     const FrameEstimate e = estimate(kf.frame, kf.t, x, "");
     finished_.push_back(e);
+    if (kf.frame <= standing_through_frame_) standing_state_ = x;
+    // Fixes at the pivot say nothing of psi; a vehicle that stops short of init_min_displacement keeps the newest.
+    if (kf.waiting_fix && !(whitened_sq(kf.waiting_fix->p_N - standing_p_, kf.waiting_fix->sigma) <= kStandingChi2)) {
+      departed_fixes_.emplace_back(x.p, *kf.waiting_fix);
+      if (int(departed_fixes_.size()) > options_.max_buffered_frames) departed_fixes_.erase(departed_fixes_.begin());
+    }
     for (const Follower& follower : kf.followers) {
       FrameEstimate f;
       f.frame = follower.frame;
@@ -1115,6 +1340,19 @@ class Estimator {
     Eigen::Vector3d e2;
   };
   std::optional<GateState> gate_;
+  // Standing start (see the top of this file): whether psi is known, whether the vehicle has stood since, the pivot
+  // (the standing fixes' mean, in N and L alike), the fixes of the frames that left the window while waiting
+  // (their position in L, the fix), and the outputs held meanwhile.
+  bool heading_known_ = true;
+  bool standing_ = false;
+  int standing_through_frame_ = -1;               // the standstill's newest keyframe
+  std::optional<NavState<double>> standing_state_;  // its state, once final (released)
+  Eigen::Vector3d standing_p_ = Eigen::Vector3d::Zero();
+  SE3d T_NL_;
+  std::vector<std::pair<Eigen::Vector3d, GnssMeasurement>> departed_fixes_;
+  std::vector<ObjectEstimate> held_objects_;
+  int released_assumed_through_ = -1;  // the newest frame released with the heading assumed
+  bool input_finished_ = false;
 };
 
 }  // namespace dynavig::system

@@ -23,7 +23,8 @@
 // Outputs (OUT/): camera.tum and camera.kitti (T_NC of image_02, one line per input frame in frame order,
 // flushed as each frame's estimate becomes final, so a killed run keeps what it computed; a frame that
 // could not be estimated repeats the prediction and is listed in metrics.json's skipped_frames with its
-// reason), gt/camera.{tum,kitti}, objects/<track>.tum and gt/objects/<track>.tum (object centres in N, per
+// reason; one estimated after a standing start with the heading assumed is counted in heading_assumed_frames),
+// gt/camera.{tum,kitti}, objects/<track>.tum and gt/objects/<track>.tum (object centres in N, per
 // keyframe estimated; <track> is the label_02 track id the object's boxes overlap most, else "fe<id>"),
 // metrics.json, report.png (top view, object scales, camera error against time) and, with `overlay`,
 // overlay/FFFFFF.png. TUM times are the raw times when known, else frame / 10 s.
@@ -815,6 +816,9 @@ inline nlohmann::ordered_json replay_metrics(const ReplayOptions& o, const Repla
     if (!e.estimated) skipped.push_back({{"frame", e.frame}, {"reason", e.reason}});
   }
   j["skipped_frames"] = skipped;
+  // A standing start that never drove off (estimator.hpp): heading assumed, not observed; camera.ate_rmse_m aligns
+  // it away, ate_unaligned_rmse_m and the objects' ATE in N do not.
+  j["heading_assumed_frames"] = std::count_if(r.frames.begin(), r.frames.end(), [](const FrameEstimate& e) { return e.heading_assumed; });
   j["gnss"] = {{"sigma_horizontal_m", o.gnss_sigma}, {"sigma_vertical_m", 2 * o.gnss_sigma}, {"rate_hz", o.gnss_rate},
                {"seed", o.seed}, {"fixes", in.gnss.size()}};
   j["imu"] = in.imu_report;
