@@ -76,7 +76,8 @@ estimator:
   init_sigma_gyro_bias: 0.005
   # prior standard deviation of the first accelerometer bias, m/s^2; > 0
   init_sigma_accel_bias: 0.1
-  # frames kept while waiting to initialise; older ones are reported as skipped; >= 1
+  # frames kept while waiting to initialise (older ones are reported as skipped); after a standing start also
+  # the outputs held while the heading is unknown; >= 1
   max_buffered_frames: 600
   # map points join the marginalisation prior once the newest yaw sigma is below this, rad (0: never); >= 0
   marginalize_points_yaw_sigma: 0.0175

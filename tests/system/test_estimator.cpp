@@ -191,8 +191,9 @@ double standing_heading_sigma_deg(const test::Scene& scene, double sigma_h, doub
 
 TEST_CASE("estimator: a standing start initialises at once and finds its heading when the vehicle drives off") {
   // stop-and-go stands from 8 s to 16 s and reaches 6 m/s at 21 s: starting at 10 s, four fixes at 1 Hz show the
-  // vehicle standing (t = 13 s) and the window starts at the first frame with the heading assumed. Assumed right
-  // and half a turn off: psi is fitted to the fixes after 16 s, whatever its size.
+  // vehicle standing (t = 13 s) and the window starts at the first frame with the heading assumed. Assumed 1 rad
+  // and 2 rad off the truth on opposite sides (psi's sign shows; at 0 or pi it would not): psi is fitted to the
+  // fixes after 16 s, whatever its size.
   test::SceneSpec spec;
   spec.scenario = "stop-and-go";
   spec.t0 = 10.0;
@@ -200,10 +201,12 @@ TEST_CASE("estimator: a standing start initialises at once and finds its heading
   const test::Scene scene = test::make_scene(spec);
   const double truth_heading = scene.truth.front().so3().log().z();
   auto o = test::options_for(scene, spec);
-  // The window's positions at the fixes carry the VIO's drift over the 5 s off (cm): 0.5 deg on the 14 m reached.
-  const double bound_deg = 4 * standing_heading_sigma_deg(scene, spec.gnss_sigma.x(), 16.0, o.init_min_displacement) + 0.5;
+  // Plus the window's positions at the fixes, which carry the VIO's drift over the 5 s off the standstill: at 1% of
+  // the distance, 0.6 deg (the fault suite's 30 s outage drifted 3% over 254 m, growing with time, so less in 5 s).
+  const double bound_deg = 4 * standing_heading_sigma_deg(scene, spec.gnss_sigma.x(), 16.0, o.init_min_displacement) + 0.6;
   std::vector<std::vector<system::FrameEstimate>> runs;
-  for (const double assumed : {0.0, SO3d::exp(Eigen::Vector3d(0, 0, truth_heading + M_PI)).log().z()}) {
+  for (const double offset : {-1.0, 2.0}) {
+    const double assumed = SO3d::exp(Eigen::Vector3d(0, 0, truth_heading + offset)).log().z();
     CAPTURE(assumed);
     o.init_standing_heading = assumed;
     runs.push_back(test::run(scene, o));
@@ -237,6 +240,42 @@ TEST_CASE("estimator: a standing start initialises at once and finds its heading
   }
   MESSAGE("the two assumed headings' outputs differ by ", apart, " m at most");
   CHECK(apart < 0.01);
+
+  // A 20 m outlier while standing (14 s) and one among the fixes waiting for psi (19 s): both dropped (the first
+  // off the pivot alone, the second by the distances from the pivot disagreeing), the rest as above.
+  test::Scene faulty = scene;
+  for (const int frame : {40, 90}) {
+    REQUIRE(faulty.frames[frame].gnss);
+    faulty.frames[frame].gnss->p_N.x() += 20.0;
+  }
+  system::EstimatorStats stats;
+  const auto est = test::run(faulty, o, &stats);
+  check_outputs(faulty, est);
+  const Errors e = errors(faulty, est);
+  double standing_yaw = 0;
+  for (const auto& f : est) {
+    if (f.t >= 16.0) continue;
+    standing_yaw = std::max(standing_yaw, std::abs((scene.truth[std::size_t(f.frame)].so3().inverse() * f.T_NB.so3()).log().z()) * 180.0 / M_PI);
+  }
+  MESSAGE("with two 20 m outliers: ", e.estimated, " estimated, ", stats.gnss_rejected, " fixes rejected, yaw error while standing ",
+          standing_yaw, " deg, ATE ", e.ate, " m");
+  CHECK(e.estimated == int(est.size()));
+  CHECK(stats.gnss_rejected >= 2);
+  CHECK(standing_yaw < bound_deg);
+  CHECK(e.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
+
+  // Among the first four fixes (12 s) an outlier spans the moving start's 10 m: its fit's residuals refuse it (it
+  // started 177 deg off before), and the window starts from later fixes.
+  test::Scene early = scene;
+  early.frames[20].gnss->p_N.x() += 20.0;
+  const auto est_early = test::run(early, o);
+  check_outputs(early, est_early);
+  const Errors e_early = errors(early, est_early);
+  MESSAGE("an outlier among the first fixes: ", e_early.estimated, " estimated, largest yaw error ", e_early.yaw_max,
+          " deg, ATE ", e_early.ate, " m");
+  CHECK(e_early.estimated > 150);
+  CHECK(e_early.yaw_max < bound_deg);
+  CHECK(e_early.ate < std::sqrt(spec.gnss_sigma.squaredNorm()));
 }
 
 TEST_CASE("estimator: a vehicle that never drives off: every frame estimated, its heading assumed") {

@@ -165,7 +165,8 @@ void visit_config(V& v, EstimatorOptions& o) {
   v.value("init_sigma_accel_bias", o.init_sigma_accel_bias, positive(),
           "prior standard deviation of the first accelerometer bias, m/s^2");
   v.value("max_buffered_frames", o.max_buffered_frames, at_least(1),
-          "frames kept while waiting to initialise; older ones are reported as skipped");
+          "frames kept while waiting to initialise (older ones are reported as skipped); after a standing start "
+          "also the outputs held while the heading is unknown");
   v.value("marginalize_points_yaw_sigma", o.marginalize_points_yaw_sigma, non_negative(),
           "map points join the marginalisation prior once the newest yaw sigma is below this, rad (0: never)");
   v.value("joint_objects", o.joint_objects, any_value(),

@@ -17,17 +17,18 @@
 // the window (VIO mode) the fixes serve only this initialisation, so both modes start alike.
 //
 // Standing start (`init_standing`, with IMU and GNSS in the window): when no fixes span the displacement but the
-// latest `init_fixes` are one point (each within gnss_gate_chi2 of their mean) and the IMU is still over them
+// latest `init_fixes` are one point (each within chi-square 16.27 of their mean) and the IMU is still over them
 // (SHOE statistic <= zupt_imu_threshold), the window starts there: position the fixes' mean, zero velocity, roll
 // and pitch from the mean specific force, the gyro bias from the mean rate, and the heading, unobservable standing,
 // assumed (`init_standing_heading`). The estimator then works in a frame L that is N turned about the vertical
-// through the standing point by the unknown heading error psi. Until the first keyframe interval the IMU does not
-// find still, or the first fix off the pivot (beyond the gate), the vehicle is standing: its keyframes get the
-// zero-velocity factor (from a standstill the IMU alone tells: no motion starts without an acceleration) and its
-// fixes are used as they are (L and N agree at the pivot). Later fixes wait.
+// through the standing point by the unknown heading error psi. Until the IMU first finds a stretch not still, or
+// the second fix in a row lies off the pivot (a lone one is dropped as an outlier), the vehicle is standing: its
+// keyframes get the zero-velocity factor (from a standstill the IMU alone tells: nothing moves off without an
+// acceleration; so also without vision) and its fixes are used as they are (L and N agree at the pivot). Later
+// fixes wait, only their height used (the same in L and N).
 // Once the waiting fixes reach `init_min_displacement` from the standing point, psi is fitted in closed form to
-// them and the window's positions at their frames (a rotation about the pivot, weighted by the fixes' horizontal
-// sigma, refitted once without the fixes beyond the gate); the fixes in the window, and every later one, then
+// them and the window's positions at their frames (a rotation about the pivot; find_heading has the weights and the
+// outlier tests); the fixes in the window, and every later one, then
 // enter the window turned into L, and the outputs (frames and objects) are turned into N by T_NL. Nothing inside
 // the window is rotated: L stays the working frame, so a psi of any size costs no re-linearisation. Outputs wait
 // until psi is known; a vehicle that never drives off has its outputs released with the heading assumed
@@ -143,6 +144,8 @@ struct EstimatorOptions {
   // position takes the fix's own sigma.
   double init_sigma_roll_pitch = 0.005, init_sigma_yaw = 0.005, init_sigma_velocity = 0.05;  // minima
   double init_sigma_gyro_bias = 0.005, init_sigma_accel_bias = 0.1;
+  // Frames buffered before the initialisation; after a standing start also the outputs held and the fixes kept
+  // while the heading is unknown.
   int max_buffered_frames = 600;
   // Standing start (see the top of this file): on with IMU and GNSS in the window; the heading assumed standing,
   // rad from N's x axis (east) to the body's x axis (forward): an AGV's parked heading if known, else any value.
@@ -176,7 +179,8 @@ struct EstimatorOptions {
   // median displacement of the static features both keyframes see <= zupt_max_flow_px, over at least
   // zupt_min_features of them) gets a zero-velocity factor with sigma zupt_sigma_velocity. Both are needed:
   // a constant velocity on a straight road looks like rest to the IMU, and an empty view (lens covered) says
-  // nothing. Without vision or IMU there is no ZUPT. zupt_sigma_velocity 0: off.
+  // nothing. Without vision or IMU there is no ZUPT, but for a standing start's standstill (see the top of this
+  // file), which the IMU alone tells. zupt_sigma_velocity 0: off.
   double zupt_sigma_velocity = 0.01;  // m/s: a standing car's rocking
   double zupt_imu_threshold = 3.0;
   // 0.5 px: ~0.05 m of travel for a point 20 m ahead and 5 m aside (f = 720 px: 720 * 5 / 20^2 px per m),
@@ -293,10 +297,11 @@ class Estimator {
       finished_.erase(finished_.begin(), end);
       released_assumed_through_ = out.back().frame;
     }
+    const auto standstill = standstill_state();
     for (FrameEstimate& e : out) {
       // A frame of the standing start's standstill: the standstill's newest pose (all its fixes), not its own.
-      if (e.estimated && standing_state_ && e.frame <= standing_through_frame_) {
-        e.T_NB = SE3d(standing_state_->R, standing_state_->p);
+      if (e.estimated && standstill && e.frame <= standing_through_frame_) {
+        e.T_NB = SE3d(standstill->R, standstill->p);
         e.v_N.setZero();
       }
       e.T_NB = T_NL_ * e.T_NB;
@@ -557,6 +562,7 @@ class Estimator {
       if (dx.norm() < 1e-9) break;
     }
     if (!(speed > 0.5)) return reject_fixes_through(first);  // too slow at the first fix for a heading
+    if (!fit_is_consistent(first, p0, R0, speed, residuals)) return reject_fixes_through(first);
     const Eigen::Matrix<double, 7, 7> cov = H.inverse();
     NavState<double> x0;
     x0.p = p0;
@@ -573,6 +579,27 @@ class Estimator {
     sigma << 2.0 * cov.diagonal().head<3>().cwiseSqrt(), sigma_rp, sigma_rp, sigma_yaw, Eigen::Vector3d::Constant(sigma_v),
         Eigen::Vector3d::Constant(options_.init_sigma_gyro_bias), Eigen::Vector3d::Constant(options_.init_sigma_accel_bias);
     return start_from(fa.frame, x0, sigma);
+  }
+
+  // An outlier among the initialisation's fixes (a 20 m jump) passes the displacement test and bends the fit (a
+  // standing vehicle started 177 deg off so): the fit's residuals, each fix's sigma widened by what the dead-reckoned
+  // track leaves out (the accelerometer bias, init_sigma_accel_bias dt^2 / 2 after dt), must pass chi-square with
+  // 3 n - 7 degrees of freedom at p = 0.001 (Wilson-Hilferty's quantile, z = 3.09).
+  template <typename Residuals>
+  bool fit_is_consistent(std::size_t first, const Eigen::Vector3d& p0, const SO3d& R0, double speed, const Residuals& residuals) const {
+    Eigen::VectorXd r;
+    if (!residuals(p0, R0, speed, &r)) return false;
+    const int n = options_.init_fixes;
+    double chi2 = 0;
+    for (int i = 0; i < n; ++i) {
+      const Fix& f = fixes_[first + std::size_t(i)];
+      const double dt = f.m.t - fixes_[first].m.t;
+      const double model = 0.5 * options_.init_sigma_accel_bias * dt * dt;
+      const Eigen::Vector3d e = r.segment<3>(3 * i).cwiseProduct(f.m.sigma);  // back to metres
+      chi2 += e.cwiseAbs2().cwiseQuotient((f.m.sigma.cwiseAbs2().array() + model * model).matrix()).sum();
+    }
+    const double k = 3.0 * n - 7, h = 2.0 / (9.0 * k);
+    return chi2 <= k * std::pow(1 - h + 3.09 * std::sqrt(h), 3);
   }
 
   // Without an IMU: the first state from the fixes alone. Position: the first fix (its sigma). Velocity: the
@@ -607,6 +634,8 @@ class Estimator {
 
   // Chi-square bound (3 degrees of freedom, p = 0.001) of the standing start's tests: a fix "at" a point.
   static constexpr double kStandingChi2 = 16.27;
+  // Horizontal sigma of a fix that waits for psi (m): only its height counts.
+  static constexpr double kNoHorizontal = 1e4;
 
   static double whitened_sq(const Eigen::Vector3d& nu, const Eigen::Vector3d& sigma) {
     return nu.cwiseAbs2().cwiseQuotient(sigma.cwiseAbs2()).sum();
@@ -648,7 +677,7 @@ class Estimator {
   // heading will be known to after psi's fit, at most the first fix's horizontal sigma over init_min_displacement
   // (one fix that far; more only narrow it). The window's yaw in L must then follow the fixes turned into L by the
   // fitted psi, off by the fit's error: with init_sigma_yaw (0.3 deg) instead, a fit 2 deg off held the window
-  // against its fixes (test_estimator's standing start: ATE from 18 s 0.87 m).
+  // against its fixes (test_estimator's standing start: ATE from 18 s 0.87 m, against 0.60-0.63 m).
   bool initialize_standing(std::size_t first) {
     const Fix& fa = fixes_[first];
     const double t1 = fixes_[first + std::size_t(options_.init_fixes) - 1].m.t;
@@ -671,9 +700,32 @@ class Estimator {
         Eigen::Vector3d::Constant(options_.init_sigma_gyro_bias), Eigen::Vector3d::Constant(options_.init_sigma_accel_bias);
     heading_known_ = false;
     standing_ = true;
+    standing_checked_t_ = t1;
     standing_through_frame_ = fa.frame;
     standing_p_ = x0.p;
     return start_from(fa.frame, x0, sigma);
+  }
+
+  // From a standing start the IMU alone tells standing (nothing moves off without an acceleration). The standstill
+  // ends at the first stretch since the last one found still that the IMU does not find still (tested once the
+  // stretch holds enough samples: with a 10 Hz IMU, over several keyframes), or at the second fix in a row off the
+  // pivot (a lone one is taken for an outlier).
+  void update_standing(const FrameMeasurement& f, double t_last) {
+    const auto T = imu::standstill_statistic(imu_, standing_checked_t_, f.t, options_.imu_noise, options_.gravity.norm(), 5);
+    if (T && *T <= options_.zupt_imu_threshold) standing_checked_t_ = f.t;
+    if (f.gnss) off_pivot_fixes_ = at_pivot(*f.gnss) ? 0 : off_pivot_fixes_ + 1;
+    if ((T && !(*T <= options_.zupt_imu_threshold)) || off_pivot_fixes_ >= 2) {
+      standing_ = false;
+      standstill_end_t_ = t_last;
+    }
+  }
+
+  // The standstill's newest state: its newest keyframe, in the window or as released.
+  std::optional<NavState<double>> standstill_state() const {
+    for (const auto& kf : window_) {
+      if (kf->frame == standing_through_frame_) return state_of(*kf);
+    }
+    return standing_state_;
   }
 
   // Standing start: is fix g (in N) at the pivot (within the gate, the pivot's own sigma added)?
@@ -683,53 +735,68 @@ class Estimator {
   }
 
   // Standing start: fits psi once the waiting fixes reach init_min_displacement from the pivot (see the top of this
-  // file): min sum_i w_i |b_i - Rz(psi) a_i|^2 over the horizontal offsets from the pivot of the window's position
-  // a_i (in L) and the fix b_i (in N), w_i = 2 / (sigma_e^2 + sigma_n^2), so psi = atan2(sum w a x b, sum w a . b);
-  // refitted once without the fixes whose residual is beyond the gate. Then the waiting fixes of the window enter it
-  // turned into L. True when psi was found.
+  // file). Pivot: the standstill's estimate (the mean of its fixes, used as they are, so at the same coordinates in L
+  // and N). A pair is the window's position a_i (in L, moved to the fix's time) and the fix b_i (in N), both as
+  // horizontal offsets from the pivot, with sigma s_i^2 = sigma_h^2 + (gnss_gate_drift dt)^2 (dt since the standstill
+  // ended: the positions ran without horizontal fixes since). Pairs whose distances from the pivot disagree
+  // (| |b| - |a| |, psi-free) beyond the gate are dropped, and the rest must reach the displacement. Then
+  // min sum_i |b_i - Rz(psi) a_i|^2 / s_i^2 gives psi = atan2(sum a x b / s^2, sum a . b / s^2), refitted once without
+  // the pairs whose residual is beyond the gate (at least two must stay). The window's waiting fixes that passed
+  // enter it turned into L; the others keep only their height. True when psi was found.
   bool find_heading() {
-    std::vector<std::pair<Eigen::Vector3d, GnssMeasurement>> pairs = departed_fixes_;
-    for (const auto& kf : window_) {
-      if (kf->waiting_fix) pairs.emplace_back(pose_of(*kf).translation(), *kf->waiting_fix);
+    struct Pair {
+      Eigen::Vector2d a, b;
+      double s2;
+      Keyframe* kf;  // null: released
+    };
+    const auto standstill = standstill_state();
+    const Eigen::Vector3d pivot = standstill ? standstill->p : standing_p_;
+    auto make = [&](const Eigen::Vector3d& a_L, const GnssMeasurement& g, Keyframe* kf) {
+      const double drift = options_.gnss_gate_drift * std::max(0.0, g.t - standstill_end_t_);
+      return Pair{(a_L - pivot).head<2>(), (g.p_N - pivot).head<2>(), g.sigma.head<2>().squaredNorm() / 2 + drift * drift, kf};
+    };
+    std::vector<Pair> pairs;
+    for (const auto& [a, g] : departed_fixes_) pairs.push_back(make(a, g, nullptr));
+    for (auto& kf : window_) {
+      if (!kf->waiting_fix) continue;
+      const NavState<double> x = state_of(*kf);
+      pairs.push_back(make(x.p + x.v * (kf->waiting_fix->t - kf->t), *kf->waiting_fix, kf.get()));
     }
+    std::vector<bool> use(pairs.size());
     double reach = 0;
-    for (const auto& [a, g] : pairs) reach = std::max(reach, (g.p_N - standing_p_).head<2>().norm());
-    if (!(reach >= options_.init_min_displacement)) return false;
-    // The pivot: the standstill's estimate (the mean of all its fixes), which its fixes, used as they are, put at
-    // the same coordinates in L and N; the first fixes' mean, turned by psi, would be off by their noise.
-    standing_p_ = standing_state_ ? standing_state_->p : standing_p_;
-    for (const auto& kf : window_) {
-      if (kf->frame == standing_through_frame_) standing_p_ = pose_of(*kf).translation();
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      const double d = pairs[i].b.norm() - pairs[i].a.norm();
+      use[i] = d * d / pairs[i].s2 <= kStandingChi2;
+      if (use[i]) reach = std::max(reach, pairs[i].b.norm());
     }
-    auto fit = [&](const std::vector<bool>& use) {
+    if (!(reach >= options_.init_min_displacement)) return false;
+    auto fit = [&]() {
       double c = 0, d = 0;
       for (std::size_t i = 0; i < pairs.size(); ++i) {
         if (!use[i]) continue;
-        const Eigen::Vector2d a = (pairs[i].first - standing_p_).head<2>(), b = (pairs[i].second.p_N - standing_p_).head<2>();
-        const double w = 2.0 / pairs[i].second.sigma.head<2>().squaredNorm();
-        c += w * (a.x() * b.y() - a.y() * b.x());
-        d += w * a.dot(b);
+        c += (pairs[i].a.x() * pairs[i].b.y() - pairs[i].a.y() * pairs[i].b.x()) / pairs[i].s2;
+        d += pairs[i].a.dot(pairs[i].b) / pairs[i].s2;
       }
       return std::atan2(c, d);
     };
-    std::vector<bool> use(pairs.size(), true);
-    double psi = fit(use);
+    double psi = fit();
     int kept = 0;
     for (std::size_t i = 0; i < pairs.size(); ++i) {
-      const Eigen::Vector2d a = (pairs[i].first - standing_p_).head<2>(), b = (pairs[i].second.p_N - standing_p_).head<2>();
-      const Eigen::Vector2d r = b - Eigen::Rotation2Dd(psi) * a;
-      use[i] = r.cwiseAbs2().cwiseQuotient(pairs[i].second.sigma.head<2>().cwiseAbs2()).sum() <= kStandingChi2;
+      use[i] = use[i] && (pairs[i].b - Eigen::Rotation2Dd(psi) * pairs[i].a).squaredNorm() / pairs[i].s2 <= kStandingChi2;
       kept += use[i];
     }
-    if (kept >= 3) psi = fit(use);
+    if (kept < 2) return false;
+    psi = fit();
     if (!std::isfinite(psi)) return false;
     const SO3d Rz(Eigen::Quaterniond(Eigen::AngleAxisd(psi, Eigen::Vector3d::UnitZ())));
-    T_NL_ = SE3d(Rz, standing_p_ - Rz * standing_p_);
+    T_NL_ = SE3d(Rz, pivot - Rz * pivot);
     heading_known_ = true;
     departed_fixes_.clear();
-    for (auto& kf : window_) {
-      if (!kf->waiting_fix) continue;
-      kf->gnss = to_working(*kf->waiting_fix, state_of(*kf).v, kf->t);
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      stats_.gnss_rejected += !use[i];
+      Keyframe* kf = pairs[i].kf;
+      if (!kf) continue;
+      if (use[i]) kf->gnss = to_working(*kf->waiting_fix, state_of(*kf).v, kf->t);
       kf->waiting_fix.reset();
     }
     return true;
@@ -826,13 +893,17 @@ class Estimator {
     kf->t = f.t;
     set_state(*kf, predicted);
     kf->from_previous = std::move(pim);
-    // From a standing start the IMU alone tells standing (no motion starts without an acceleration), until the
-    // first interval it does not, or the first fix off the pivot.
-    standing_ = standing_ && imu_still(last.t, f.t) && (!f.gnss || at_pivot(*f.gnss));
-    if (options_.use_gnss && f.gnss && !heading_known_ && !standing_) {
-      kf->waiting_fix = *f.gnss;
+    if (standing_) update_standing(f, last.t);
+    if (options_.use_gnss && f.gnss && standing_ && !at_pivot(*f.gnss)) {
+      ++stats_.gnss_rejected;  // a lone fix off the pivot, the vehicle standing
     } else if (options_.use_gnss && f.gnss) {
-      const GnssMeasurement g = to_working(*f.gnss, predicted.v, f.t);
+      GnssMeasurement g = to_working(*f.gnss, predicted.v, f.t);
+      if (!heading_known_ && !standing_) {
+        // Waiting for psi: the fix's height (the same in L and N) is used, its horizontal part held back.
+        kf->waiting_fix = *f.gnss;
+        g.p_N.head<2>() = predicted.p.head<2>();
+        g.sigma.head<2>().setConstant(kNoHorizontal);
+      }
       if (gate_passes(g, predicted.p, f.t) ||
           fits_predicted_covariance(g, predicted.p, kf->from_previous ? &*kf->from_previous : nullptr, f.t - last.t)) {
         kf->gnss = g;
@@ -1290,7 +1361,7 @@ class Estimator {
     if (kf.frame <= standing_through_frame_) standing_state_ = x;
     // Fixes at the pivot say nothing of psi; a vehicle that stops short of init_min_displacement keeps the newest.
     if (kf.waiting_fix && !(whitened_sq(kf.waiting_fix->p_N - standing_p_, kf.waiting_fix->sigma) <= kStandingChi2)) {
-      departed_fixes_.emplace_back(x.p, *kf.waiting_fix);
+      departed_fixes_.emplace_back(x.p + x.v * (kf.waiting_fix->t - kf.t), *kf.waiting_fix);
       if (int(departed_fixes_.size()) > options_.max_buffered_frames) departed_fixes_.erase(departed_fixes_.begin());
     }
     for (const Follower& follower : kf.followers) {
@@ -1345,6 +1416,9 @@ class Estimator {
   // (their position in L, the fix), and the outputs held meanwhile.
   bool heading_known_ = true;
   bool standing_ = false;
+  double standing_checked_t_ = 0;  // the IMU found still up to here
+  int off_pivot_fixes_ = 0;        // fixes off the pivot in a row while standing
+  double standstill_end_t_ = 0;
   int standing_through_frame_ = -1;               // the standstill's newest keyframe
   std::optional<NavState<double>> standing_state_;  // its state, once final (released)
   Eigen::Vector3d standing_p_ = Eigen::Vector3d::Zero();
