@@ -716,7 +716,7 @@ class Estimator {
     if (f.gnss) off_pivot_fixes_ = at_pivot(*f.gnss) ? 0 : off_pivot_fixes_ + 1;
     if ((T && !(*T <= options_.zupt_imu_threshold)) || off_pivot_fixes_ >= 2) {
       standing_ = false;
-      standstill_end_t_ = t_last;
+      standstill_end_t_ = std::min(t_last, standing_checked_t_);  // the last time known still
     }
   }
 
@@ -741,8 +741,8 @@ class Estimator {
   // ended: the positions ran without horizontal fixes since). Pairs whose distances from the pivot disagree
   // (| |b| - |a| |, psi-free) beyond the gate are dropped, and the rest must reach the displacement. Then
   // min sum_i |b_i - Rz(psi) a_i|^2 / s_i^2 gives psi = atan2(sum a x b / s^2, sum a . b / s^2), refitted once without
-  // the pairs whose residual is beyond the gate (at least two must stay). The window's waiting fixes that passed
-  // enter it turned into L; the others keep only their height. True when psi was found.
+  // the pairs whose residual is beyond the gate (at least two must stay, reaching the displacement). The window's
+  // waiting fixes that passed enter it turned into L; the others keep only their height. True when psi was found.
   bool find_heading() {
     struct Pair {
       Eigen::Vector2d a, b;
@@ -785,7 +785,12 @@ class Estimator {
       use[i] = use[i] && (pairs[i].b - Eigen::Rotation2Dd(psi) * pairs[i].a).squaredNorm() / pairs[i].s2 <= kStandingChi2;
       kept += use[i];
     }
-    if (kept < 2) return false;
+    // What the outlier test kept must reach the displacement itself (a slow departure widens s_i with time).
+    reach = 0;
+    for (std::size_t i = 0; i < pairs.size(); ++i) {
+      if (use[i]) reach = std::max(reach, pairs[i].b.norm());
+    }
+    if (kept < 2 || !(reach >= options_.init_min_displacement)) return false;
     psi = fit();
     if (!std::isfinite(psi)) return false;
     const SO3d Rz(Eigen::Quaterniond(Eigen::AngleAxisd(psi, Eigen::Vector3d::UnitZ())));
@@ -898,15 +903,16 @@ class Estimator {
       ++stats_.gnss_rejected;  // a lone fix off the pivot, the vehicle standing
     } else if (options_.use_gnss && f.gnss) {
       GnssMeasurement g = to_working(*f.gnss, predicted.v, f.t);
-      if (!heading_known_ && !standing_) {
+      const bool waiting = !heading_known_ && !standing_;
+      if (waiting) {
         // Waiting for psi: the fix's height (the same in L and N) is used, its horizontal part held back.
-        kf->waiting_fix = *f.gnss;
         g.p_N.head<2>() = predicted.p.head<2>();
         g.sigma.head<2>().setConstant(kNoHorizontal);
       }
       if (gate_passes(g, predicted.p, f.t) ||
           fits_predicted_covariance(g, predicted.p, kf->from_previous ? &*kf->from_previous : nullptr, f.t - last.t)) {
         kf->gnss = g;
+        if (waiting) kf->waiting_fix = *f.gnss;  // a height the gate refused does not come back with psi
       } else {
         ++stats_.gnss_rejected;
       }
