@@ -151,7 +151,7 @@ def main():
             cols["p" + suffix].append(v)
         row += [fmt(vals[0]), fmt(vals[1], 4), fmt(vals[2], 4)]
         L.append("| " + " | ".join(row) + " |")
-    # Means over the sequences DynaVIG estimated, so that every column averages the same sequences.
+    # Means over the sequences DynaVIG estimated with an observed heading, so that every column averages the same ones.
     both = [i for i, v in enumerate(cols["la"]) if v is not None and not heading_assumed(runs["labels"][seqs[i]])]
     L.append(f"| **mean** ({len(both)} sequences) | | " + " | ".join(
         fmt(mean([cols[k][i] for i in both]), 3 if k[1] == "a" else 4) for k in ("la", "lt", "lr", "ra", "rt", "rr", "pa", "pt", "pr")) + " |")
