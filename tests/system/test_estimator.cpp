@@ -54,6 +54,17 @@ double yaw_error_after(const test::Scene& scene, const std::vector<system::Frame
   return worst;
 }
 
+// Largest yaw error (deg) of the estimated frames before time t.
+double yaw_error_before(const test::Scene& scene, const std::vector<system::FrameEstimate>& est, double t) {
+  double worst = 0;
+  for (const auto& e : est) {
+    if (!e.estimated || e.t >= t) continue;
+    const SE3d& T = scene.truth[e.frame];
+    worst = std::max(worst, std::abs((T.so3().inverse() * e.T_NB.so3()).log().z()) * 180.0 / M_PI);
+  }
+  return worst;
+}
+
 // The heading's standard deviation (deg) of an ideal fusion of the horizontal fixes up to time t with the path's
 // shape between them, which vision and the IMU give far more precisely than the fixes (the gyro's noise moves the
 // heading by ~0.01 deg in 10 s): the fixes fit the shape by a shift and a rotation about their centroid, and the
@@ -213,7 +224,7 @@ TEST_CASE("estimator: a standing start initialises at once and finds its heading
     const auto& est = runs.back();
     check_outputs(scene, est);
     const Errors e = errors(scene, est);
-    double standing_yaw = 0;  // deg, the largest error while standing (t < 16 s)
+    const double standing_yaw = yaw_error_before(scene, est, 16.0);  // deg, while standing
     double sq_standing = 0, sq_moving = 0;
     int n_standing = 0, n_moving = 0;
     for (const auto& f : est) {
@@ -222,9 +233,6 @@ TEST_CASE("estimator: a standing start initialises at once and finds its heading
       const double sq = (f.T_NB.translation() - scene.truth[std::size_t(f.frame)].translation()).squaredNorm();
       if (f.t >= 18.0) sq_moving += sq, ++n_moving;
       if (f.t < 16.0) sq_standing += sq, ++n_standing;
-      if (f.t >= 16.0) continue;
-      const SE3d& T = scene.truth[std::size_t(f.frame)];
-      standing_yaw = std::max(standing_yaw, std::abs((T.so3().inverse() * f.T_NB.so3()).log().z()) * 180.0 / M_PI);
     }
     MESSAGE("standing start, heading assumed ", assumed, " rad (truth ", truth_heading, "): ", e.estimated, " of ", est.size(),
             " estimated, yaw error while standing ", standing_yaw, " deg (bound ", bound_deg, "), ATE ", e.ate, " m (standing ", std::sqrt(sq_standing / n_standing), ", from 18 s ", std::sqrt(sq_moving / n_moving), ")");
@@ -252,11 +260,7 @@ TEST_CASE("estimator: a standing start initialises at once and finds its heading
   const auto est = test::run(faulty, o, &stats);
   check_outputs(faulty, est);
   const Errors e = errors(faulty, est);
-  double standing_yaw = 0;
-  for (const auto& f : est) {
-    if (f.t >= 16.0) continue;
-    standing_yaw = std::max(standing_yaw, std::abs((scene.truth[std::size_t(f.frame)].so3().inverse() * f.T_NB.so3()).log().z()) * 180.0 / M_PI);
-  }
+  const double standing_yaw = yaw_error_before(scene, est, 16.0);
   MESSAGE("with two 20 m outliers: ", e.estimated, " estimated, ", stats.gnss_rejected, " fixes rejected, yaw error while standing ",
           standing_yaw, " deg, ATE ", e.ate, " m");
   CHECK(e.estimated == int(est.size()));

@@ -642,9 +642,11 @@ class Estimator {
   }
 
   // Is the IMU still over (t0, t1] (the SHOE statistic of the ZUPT; a keyframe interval at 10 Hz holds ~10 samples)?
-  bool imu_still(double t0, double t1) const {
+  // None with fewer than 5 samples.
+  std::optional<bool> imu_still(double t0, double t1) const {
     const auto T = imu::standstill_statistic(imu_, t0, t1, options_.imu_noise, options_.gravity.norm(), 5);
-    return T && *T <= options_.zupt_imu_threshold;
+    if (!T) return std::nullopt;
+    return *T <= options_.zupt_imu_threshold;
   }
 
   // Standing start (see the top of this file): are the fixes [first, first + init_fixes) one point and the IMU
@@ -657,7 +659,7 @@ class Estimator {
       if (!(whitened_sq(fixes_[i].m.p_N - mean, fixes_[i].m.sigma) <= kStandingChi2)) return false;
     }
     const double t0 = fixes_[first].m.t, t1 = fixes_[end - 1].m.t;
-    return t1 > t0 && !imu_.empty() && imu_.back().t >= t1 && imu_still(t0, t1);
+    return t1 > t0 && !imu_.empty() && imu_.back().t >= t1 && imu_still(t0, t1).value_or(false);
   }
 
   // Inverse-variance weighted mean of fixes [first, end), per axis.
@@ -711,10 +713,10 @@ class Estimator {
   // stretch holds enough samples: with a 10 Hz IMU, over several keyframes), or at the second fix in a row off the
   // pivot (a lone one is taken for an outlier).
   void update_standing(const FrameMeasurement& f, double t_last) {
-    const auto T = imu::standstill_statistic(imu_, standing_checked_t_, f.t, options_.imu_noise, options_.gravity.norm(), 5);
-    if (T && *T <= options_.zupt_imu_threshold) standing_checked_t_ = f.t;
+    const std::optional<bool> still = imu_still(standing_checked_t_, f.t);
+    if (still.value_or(false)) standing_checked_t_ = f.t;
     if (f.gnss) off_pivot_fixes_ = at_pivot(*f.gnss) ? 0 : off_pivot_fixes_ + 1;
-    if ((T && !(*T <= options_.zupt_imu_threshold)) || off_pivot_fixes_ >= 2) {
+    if (!still.value_or(true) || off_pivot_fixes_ >= 2) {
       standing_ = false;
       standstill_end_t_ = std::min(t_last, standing_checked_t_);  // the last time known still
     }
